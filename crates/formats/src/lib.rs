@@ -1,0 +1,19 @@
+//! Readers and writers of scan files, and the scan archive (`shared/design/scan-archive.md`):
+//! bytes in, `scanforge_geom` types out, every problem reported with the file, the place and what
+//! was expected.
+
+mod archive;
+mod detect;
+mod error;
+pub mod inspect;
+mod limits;
+mod load;
+mod manifest;
+pub mod ply;
+
+pub use archive::Archive;
+pub use detect::{CloudFormat, detect_cloud_format};
+pub use error::{FormatError, Problem};
+pub use limits::Limits;
+pub use load::{LoadMode, LoadReport, load_survey, read_cloud_file};
+pub use manifest::{Manifest, Units};

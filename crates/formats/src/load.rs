@@ -1,0 +1,268 @@
+//! From an archive on disk to a `Survey`: the manifest, every station's cloud and images, and the
+//! ground truth, in metres.
+
+use crate::manifest::{Manifest, PoseEntry};
+use crate::{Archive, CloudFormat, FormatError, Limits, Problem, detect_cloud_format, ply};
+use scanforge_geom::{GroundTruth, Mesh, PointCloud, Pose, Station, StationImage, Survey};
+use std::path::Path;
+
+/// How much of the archive to read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoadMode {
+    /// Manifest, file existence and cloud headers only: what an upload is checked against
+    /// before it is queued (cheap, seconds for gigabytes).
+    Validate,
+    /// Everything, decoded.
+    Full,
+}
+
+/// What loading noticed without failing.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct LoadReport {
+    /// Points dropped for NaN or infinite coordinates, per station id.
+    pub dropped_non_finite: Vec<(String, usize)>,
+    /// Points each cloud header declares, per station id (what `Validate` can know).
+    pub declared_points: Vec<(String, u64)>,
+}
+
+/// Reads (or, with `LoadMode::Validate`, checks) a scan archive. Every problem found is listed.
+pub fn load_survey(
+    path: &Path,
+    limits: &Limits,
+    mode: LoadMode,
+) -> Result<(Survey, LoadReport), FormatError> {
+    let archive = Archive::open(path, limits)?;
+    if !archive.contains("manifest.json") {
+        return Err(FormatError::invalid(Problem::new(
+            "the archive has no manifest.json at its root (see the archive format in the README)",
+        )));
+    }
+    let manifest_bytes = archive.read_prefix("manifest.json", limits.max_manifest_bytes + 1)?;
+    if manifest_bytes.len() as u64 > limits.max_manifest_bytes {
+        return Err(FormatError::TooLarge(Problem::in_file(
+            "manifest.json",
+            format!("larger than {} bytes", limits.max_manifest_bytes),
+        )));
+    }
+    let manifest = Manifest::parse(&manifest_bytes)?;
+    let scale = manifest.units.to_metres();
+    let mut problems = Vec::new();
+    let mut report = LoadReport::default();
+    let mut stations = Vec::with_capacity(manifest.stations.len());
+
+    for (i, entry) in manifest.stations.iter().enumerate() {
+        let at = format!("stations[{i}]");
+        let pose = resolve_pose(
+            entry.pose.as_ref(),
+            scale,
+            &format!("{at}.pose"),
+            &mut problems,
+        );
+        let mut images = Vec::new();
+        for (j, image) in entry.images.iter().enumerate() {
+            let image_at = format!("{at}.images[{j}]");
+            if !archive.contains(&image.file) {
+                problems.push(Problem::in_file(
+                    &image.file,
+                    format!("listed in {image_at} but not in the archive"),
+                ));
+            }
+            let camera_pose = resolve_pose(
+                image.pose.as_ref(),
+                scale,
+                &format!("{image_at}.pose"),
+                &mut problems,
+            );
+            if let Ok(camera) = image.camera.to_camera() {
+                images.push(StationImage {
+                    file: image.file.clone(),
+                    camera,
+                    pose: camera_pose,
+                });
+            }
+        }
+        if !archive.contains(&entry.cloud) {
+            problems.push(Problem::in_file(
+                &entry.cloud,
+                format!(
+                    "listed as the cloud of station {:?} but not in the archive",
+                    entry.id
+                ),
+            ));
+            continue;
+        }
+        let cloud = match mode {
+            LoadMode::Validate => match check_cloud_header(&archive, &entry.cloud, limits) {
+                Ok(declared) => {
+                    report.declared_points.push((entry.id.clone(), declared));
+                    PointCloud::default()
+                }
+                Err(e) => {
+                    problems.extend(e.in_file(&entry.cloud).problems());
+                    continue;
+                }
+            },
+            LoadMode::Full => match read_station_cloud(&archive, &entry.cloud, limits, scale) {
+                Ok((cloud, dropped)) => {
+                    report
+                        .declared_points
+                        .push((entry.id.clone(), (cloud.len() + dropped) as u64));
+                    if dropped > 0 {
+                        report.dropped_non_finite.push((entry.id.clone(), dropped));
+                    }
+                    cloud
+                }
+                Err(e @ FormatError::Io { .. }) => return Err(e),
+                Err(e) => {
+                    problems.extend(e.in_file(&entry.cloud).problems());
+                    continue;
+                }
+            },
+        };
+        stations.push(Station {
+            id: entry.id.clone(),
+            cloud,
+            pose,
+            images,
+            metadata: entry.metadata.clone(),
+        });
+    }
+
+    let ground_truth = match &manifest.ground_truth {
+        None => GroundTruth::default(),
+        Some(gt) => {
+            let mut out = GroundTruth::default();
+            for (id, pose) in &gt.poses {
+                out.poses.insert(
+                    id.clone(),
+                    resolve_pose(
+                        Some(pose),
+                        scale,
+                        &format!("ground_truth.poses.{id}"),
+                        &mut problems,
+                    ),
+                );
+            }
+            for (key, file) in [("mesh", &gt.mesh), ("points", &gt.points)] {
+                let Some(file) = file else { continue };
+                if !archive.contains(file) {
+                    problems.push(Problem::in_file(
+                        file,
+                        format!("listed as ground_truth.{key} but not in the archive"),
+                    ));
+                    continue;
+                }
+                let loaded = match mode {
+                    LoadMode::Validate => check_cloud_header(&archive, file, limits).map(|_| None),
+                    LoadMode::Full => read_reference(&archive, file, limits, scale).map(Some),
+                };
+                match loaded {
+                    Ok(Some(mesh)) if key == "mesh" => out.mesh = Some(mesh),
+                    Ok(Some(mesh)) => out.points = Some(mesh.vertices),
+                    Ok(None) => {}
+                    Err(e) => problems.extend(e.in_file(file).problems()),
+                }
+            }
+            out
+        }
+    };
+
+    if !problems.is_empty() {
+        return Err(FormatError::Invalid(problems));
+    }
+    Ok((
+        Survey {
+            name: manifest.name.clone(),
+            stations,
+            ground_truth,
+        },
+        report,
+    ))
+}
+
+fn resolve_pose(
+    entry: Option<&PoseEntry>,
+    scale: f64,
+    at: &str,
+    problems: &mut Vec<Problem>,
+) -> Pose {
+    match entry.map(|p| p.to_pose(scale)) {
+        None => Pose::identity(),
+        Some(Ok(pose)) => pose,
+        Some(Err(e)) => {
+            problems.push(Problem::in_file("manifest.json", e.to_string()).at(at.to_string()));
+            Pose::identity()
+        }
+    }
+}
+
+/// Checks a cloud's header against its entry, returning the declared point count.
+fn check_cloud_header(archive: &Archive, name: &str, limits: &Limits) -> Result<u64, FormatError> {
+    let prefix = archive.read_prefix(name, limits.max_header_bytes as u64 + 1)?;
+    match detect_cloud_format(&prefix)? {
+        CloudFormat::Ply => {
+            let header = ply::parse_header(&prefix, limits)?;
+            let vertices = header.element("vertex").ok_or_else(|| {
+                FormatError::invalid(Problem::new("PLY file has no vertex element").at("header"))
+            })?;
+            if vertices.count > limits.max_points_per_cloud {
+                return Err(FormatError::TooLarge(Problem::new(format!(
+                    "header declares {} vertices; the limit is {}",
+                    vertices.count, limits.max_points_per_cloud
+                ))));
+            }
+            Ok(vertices.count)
+        }
+    }
+}
+
+fn read_station_cloud(
+    archive: &Archive,
+    name: &str,
+    limits: &Limits,
+    scale: f64,
+) -> Result<(PointCloud, usize), FormatError> {
+    let bytes = archive.read(name)?;
+    let (mut cloud, dropped) = read_cloud_file(&bytes, limits)?;
+    if cloud.is_empty() {
+        let why = if dropped > 0 {
+            format!("all {dropped} points have NaN or infinite coordinates")
+        } else {
+            "the cloud has no points".into()
+        };
+        return Err(FormatError::invalid(Problem::new(why)));
+    }
+    if scale != 1.0 {
+        cloud.scale(scale);
+    }
+    Ok((cloud, dropped))
+}
+
+fn read_reference(
+    archive: &Archive,
+    name: &str,
+    limits: &Limits,
+    scale: f64,
+) -> Result<Mesh, FormatError> {
+    let bytes = archive.read(name)?;
+    detect_cloud_format(&bytes)?;
+    let data = ply::read_ply(&bytes, limits)?;
+    let mut cloud = data.cloud;
+    cloud.scale(scale);
+    Ok(Mesh {
+        vertices: cloud.positions,
+        faces: data.faces,
+        colors: cloud.colors,
+    })
+}
+
+/// Decodes one cloud file of any supported format; returns the cloud and how many non-finite
+/// points were dropped.
+pub fn read_cloud_file(bytes: &[u8], limits: &Limits) -> Result<(PointCloud, usize), FormatError> {
+    match detect_cloud_format(bytes)? {
+        CloudFormat::Ply => {
+            let data = ply::read_ply(bytes, limits)?;
+            Ok((data.cloud, data.dropped_non_finite))
+        }
+    }
+}

@@ -1,0 +1,128 @@
+use crate::{Aabb, Point3, Pose};
+
+/// A point cloud stored column-wise: positions always, every other attribute optional but, when
+/// present, exactly as long as `positions`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PointCloud {
+    /// Positions in metres (f64: world coordinates can be large).
+    pub positions: Vec<Point3>,
+    pub colors: Option<Vec<[u8; 3]>>,
+    pub intensity: Option<Vec<f32>>,
+    pub normals: Option<Vec<[f32; 3]>>,
+}
+
+impl PointCloud {
+    pub fn from_positions(positions: Vec<Point3>) -> Self {
+        PointCloud {
+            positions,
+            ..Default::default()
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+
+    pub fn bounds(&self) -> Option<Aabb> {
+        Aabb::of_points(&self.positions)
+    }
+
+    /// Names of the attributes carried besides positions, in a fixed order.
+    pub fn attributes(&self) -> Vec<&'static str> {
+        let mut names = vec!["x", "y", "z"];
+        if self.colors.is_some() {
+            names.extend(["red", "green", "blue"]);
+        }
+        if self.intensity.is_some() {
+            names.push("intensity");
+        }
+        if self.normals.is_some() {
+            names.extend(["nx", "ny", "nz"]);
+        }
+        names
+    }
+
+    /// The same cloud with the pose applied to positions and normals.
+    pub fn transformed(&self, pose: &Pose) -> PointCloud {
+        PointCloud {
+            positions: self.positions.iter().map(|p| pose.apply(p)).collect(),
+            colors: self.colors.clone(),
+            intensity: self.intensity.clone(),
+            normals: self
+                .normals
+                .as_ref()
+                .map(|ns| ns.iter().map(|n| pose.rotate_f32(n)).collect()),
+        }
+    }
+
+    /// Scales positions by `factor` (unit conversion).
+    pub fn scale(&mut self, factor: f64) {
+        for p in &mut self.positions {
+            for c in p.iter_mut() {
+                *c *= factor;
+            }
+        }
+    }
+
+    /// Appends `other`; an attribute survives only when both clouds carry it (or `self` is empty).
+    pub fn append(&mut self, other: &PointCloud) {
+        if self.is_empty() {
+            let mut copy = other.clone();
+            std::mem::swap(self, &mut copy);
+            self.positions.extend(copy.positions);
+            return;
+        }
+        fn merge<T: Clone>(a: &mut Option<Vec<T>>, b: &Option<Vec<T>>) {
+            match (a.as_mut(), b) {
+                (Some(a), Some(b)) => a.extend_from_slice(b),
+                _ => *a = None,
+            }
+        }
+        merge(&mut self.colors, &other.colors);
+        merge(&mut self.intensity, &other.intensity);
+        merge(&mut self.normals, &other.normals);
+        self.positions.extend_from_slice(&other.positions);
+    }
+
+    /// Keeps only the points at `indices` (in that order).
+    pub fn select(&self, indices: &[usize]) -> PointCloud {
+        fn pick<T: Copy>(v: &Option<Vec<T>>, indices: &[usize]) -> Option<Vec<T>> {
+            v.as_ref().map(|v| indices.iter().map(|&i| v[i]).collect())
+        }
+        PointCloud {
+            positions: indices.iter().map(|&i| self.positions[i]).collect(),
+            colors: pick(&self.colors, indices),
+            intensity: pick(&self.intensity, indices),
+            normals: pick(&self.normals, indices),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn append_keeps_only_shared_attributes() {
+        let mut a = PointCloud::from_positions(vec![[0.0; 3]]);
+        a.colors = Some(vec![[1, 2, 3]]);
+        let mut b = PointCloud::from_positions(vec![[1.0; 3]]);
+        b.intensity = Some(vec![0.5]);
+        a.append(&b);
+        assert_eq!(a.len(), 2);
+        assert!(a.colors.is_none() && a.intensity.is_none());
+    }
+
+    #[test]
+    fn append_to_empty_takes_everything() {
+        let mut a = PointCloud::default();
+        let mut b = PointCloud::from_positions(vec![[1.0; 3], [2.0; 3]]);
+        b.colors = Some(vec![[1, 1, 1], [2, 2, 2]]);
+        a.append(&b);
+        assert_eq!(a, b);
+    }
+}

@@ -1,0 +1,19 @@
+//! Plain geometric data and the queries every stage shares: point clouds, poses, stations, meshes,
+//! bounding boxes and nearest-neighbour distances. No I/O, no async.
+
+mod aabb;
+mod cloud;
+mod distance;
+mod mesh;
+mod pose;
+mod survey;
+
+pub use aabb::Aabb;
+pub use cloud::PointCloud;
+pub use distance::{DistanceSummary, distances_to_mesh, distances_to_points, fraction_within};
+pub use mesh::Mesh;
+pub use pose::{Pose, PoseError};
+pub use survey::{Camera, GroundTruth, Station, StationImage, Survey};
+
+/// A position in metres.
+pub type Point3 = [f64; 3];

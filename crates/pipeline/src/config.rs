@@ -1,0 +1,45 @@
+use crate::PipelineError;
+use crate::stages::thin;
+use serde::{Deserialize, Serialize};
+
+/// A job's pipeline configuration: one section per stage. Unknown keys are errors.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct PipelineConfig {
+    pub thin: thin::Params,
+}
+
+impl PipelineConfig {
+    /// Parses a user's JSON configuration; the message names the offending key.
+    pub fn from_json(text: &str) -> Result<Self, PipelineError> {
+        let config: PipelineConfig =
+            serde_json::from_str(text).map_err(|e| PipelineError::InvalidConfig(e.to_string()))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    pub fn validate(&self) -> Result<(), PipelineError> {
+        self.thin.validate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_and_out_of_range_keys_are_named() {
+        let err = PipelineConfig::from_json(r#"{"thinn": {}}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("thinn"), "{err}");
+        let err = PipelineConfig::from_json(r#"{"thin": {"voxel_size_m": -1}}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("thin.voxel_size_m"), "{err}");
+        assert_eq!(
+            PipelineConfig::from_json("{}").expect("empty is default"),
+            PipelineConfig::default()
+        );
+    }
+}
