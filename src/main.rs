@@ -9,11 +9,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(
-    name = "scanforge",
-    version,
-    about = "LiDAR scan archives in; fused clouds, meshes and metrics out"
-)]
+#[command(name = "scanforge", version, about = "LiDAR scan archives in; fused clouds, meshes and metrics out")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -81,38 +77,15 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Serve {
-            addr,
-            data_dir,
-            workers,
-            sample,
-            max_upload_bytes,
-        } => {
-            let limits = scanforge_server::ServerLimits {
-                max_upload_bytes,
-                ..Default::default()
-            };
-            let options = scanforge_server::ServeOptions {
-                addr,
-                data_dir,
-                workers,
-                sample,
-                limits,
-            };
-            tokio::runtime::Builder::new_multi_thread()
-                .enable_all()
-                .build()?
-                .block_on(scanforge_server::serve(options))
+        Command::Serve { addr, data_dir, workers, sample, max_upload_bytes } => {
+            let limits = scanforge_server::ServerLimits { max_upload_bytes, ..Default::default() };
+            let options = scanforge_server::ServeOptions { addr, data_dir, workers, sample, limits };
+            tokio::runtime::Builder::new_multi_thread().enable_all().build()?.block_on(scanforge_server::serve(options))
         }
-        Command::Run {
-            archive,
-            out,
-            config,
-        } => run_archive(&archive, &out, config.as_deref()),
+        Command::Run { archive, out, config } => run_archive(&archive, &out, config.as_deref()),
         Command::Inspect { file, json } => {
-            let inspection =
-                scanforge_formats::inspect::inspect(&file, &scanforge_formats::Limits::default())
-                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let inspection = scanforge_formats::inspect::inspect(&file, &scanforge_formats::Limits::default())
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&inspection)?);
             } else {
@@ -144,41 +117,25 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn run_archive(
-    archive: &std::path::Path,
-    out: &std::path::Path,
-    config: Option<&std::path::Path>,
-) -> Result<()> {
+fn run_archive(archive: &std::path::Path, out: &std::path::Path, config: Option<&std::path::Path>) -> Result<()> {
     let config: serde_json::Value = match config {
         None => serde_json::json!({}),
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading {}", path.display()))?;
-            serde_json::from_str(&text)
-                .with_context(|| format!("{} is not JSON", path.display()))?
+            let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+            serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?
         }
     };
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let progress = progress_bar::CliProgress::new(&scanforge_worker::runner::stage_names());
-    let result = scanforge_worker::runner::run_archive(
-        archive,
-        &config,
-        out,
-        &scanforge_formats::Limits::default(),
-        &progress,
-    );
+    let result =
+        scanforge_worker::runner::run_archive(archive, &config, out, &scanforge_formats::Limits::default(), &progress);
     progress.finish();
     let metrics = result.map_err(|e| anyhow::anyhow!("{e}"))?;
     let points = metrics.stages.last().map(|s| s.points_out).unwrap_or(0);
     let accuracy = metrics
         .ground_truth
         .as_ref()
-        .map(|g| {
-            format!(
-                ", median distance to ground truth {:.2} mm",
-                g.median_distance_m * 1000.0
-            )
-        })
+        .map(|g| format!(", median distance to ground truth {:.2} mm", g.median_distance_m * 1000.0))
         .unwrap_or_default();
     println!(
         "fused {points} points from {} stations ({} input points) in {:.2} s{accuracy} → {}",

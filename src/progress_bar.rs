@@ -14,20 +14,14 @@ const STEPS_PER_STAGE: u64 = 100;
 
 impl CliProgress {
     pub fn new(names: &[&'static str]) -> Self {
-        let bar = ProgressBar::with_draw_target(
-            Some(names.len() as u64 * STEPS_PER_STAGE),
-            ProgressDrawTarget::stderr(),
-        );
+        let bar =
+            ProgressBar::with_draw_target(Some(names.len() as u64 * STEPS_PER_STAGE), ProgressDrawTarget::stderr());
         bar.set_style(
             ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {msg}")
                 .unwrap_or_else(|_| ProgressStyle::default_bar())
                 .progress_chars("=> "),
         );
-        CliProgress {
-            bar,
-            names: names.to_vec(),
-            current: Mutex::new(0),
-        }
+        CliProgress { bar, names: names.to_vec(), current: Mutex::new(0) }
     }
 
     pub fn finish(&self) {
@@ -45,9 +39,7 @@ impl Progress for CliProgress {
 
     fn fraction(&self, fraction: f64) {
         let i = *self.current.lock().unwrap_or_else(|e| e.into_inner());
-        self.bar.set_position(
-            i as u64 * STEPS_PER_STAGE + (fraction.clamp(0.0, 1.0) * STEPS_PER_STAGE as f64) as u64,
-        );
+        self.bar.set_position(i as u64 * STEPS_PER_STAGE + (fraction.clamp(0.0, 1.0) * STEPS_PER_STAGE as f64) as u64);
     }
 
     fn cancelled(&self) -> bool {

@@ -17,20 +17,13 @@ pub enum ApiError {
     NotFound(String),
     /// 413: the upload is larger than the server accepts, or decompresses beyond the limits.
     #[error("{message}")]
-    TooLarge {
-        message: String,
-        details: Vec<Problem>,
-    },
+    TooLarge { message: String, details: Vec<Problem> },
     /// 415: the body's content type is not one we take.
     #[error("{0}")]
     UnsupportedMediaType(String),
     /// 422: the archive or configuration was read but is not valid; every problem is listed.
     #[error("{message}")]
-    Invalid {
-        code: &'static str,
-        message: String,
-        details: Vec<Problem>,
-    },
+    Invalid { code: &'static str, message: String, details: Vec<Problem> },
     /// 500: our fault; logged with its cause, answered without it.
     #[error("internal error: {0}")]
     Internal(String),
@@ -57,10 +50,7 @@ impl ApiError {
     }
 
     pub fn bad_request(code: &'static str, message: impl Into<String>) -> Self {
-        ApiError::BadRequest {
-            code,
-            message: message.into(),
-        }
+        ApiError::BadRequest { code, message: message.into() }
     }
 
     /// Maps an archive problem: the user's problems become 4xx, our I/O failures 500.
@@ -68,16 +58,10 @@ impl ApiError {
         match e {
             FormatError::Invalid(details) => ApiError::Invalid {
                 code: "archive_invalid",
-                message: format!(
-                    "the archive is not valid: {}",
-                    FormatError::Invalid(details.clone())
-                ),
+                message: format!("the archive is not valid: {}", FormatError::Invalid(details.clone())),
                 details,
             },
-            FormatError::TooLarge(p) => ApiError::TooLarge {
-                message: p.to_string(),
-                details: vec![p],
-            },
+            FormatError::TooLarge(p) => ApiError::TooLarge { message: p.to_string(), details: vec![p] },
             io @ FormatError::Io { .. } => ApiError::internal("reading the upload", io),
         }
     }
@@ -88,17 +72,9 @@ impl IntoResponse for ApiError {
         let (status, code, details) = match &self {
             ApiError::BadRequest { code, .. } => (StatusCode::BAD_REQUEST, *code, vec![]),
             ApiError::NotFound(_) => (StatusCode::NOT_FOUND, "not_found", vec![]),
-            ApiError::TooLarge { details, .. } => {
-                (StatusCode::PAYLOAD_TOO_LARGE, "too_large", details.clone())
-            }
-            ApiError::UnsupportedMediaType(_) => (
-                StatusCode::UNSUPPORTED_MEDIA_TYPE,
-                "unsupported_media_type",
-                vec![],
-            ),
-            ApiError::Invalid { code, details, .. } => {
-                (StatusCode::UNPROCESSABLE_ENTITY, *code, details.clone())
-            }
+            ApiError::TooLarge { details, .. } => (StatusCode::PAYLOAD_TOO_LARGE, "too_large", details.clone()),
+            ApiError::UnsupportedMediaType(_) => (StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported_media_type", vec![]),
+            ApiError::Invalid { code, details, .. } => (StatusCode::UNPROCESSABLE_ENTITY, *code, details.clone()),
             ApiError::Internal(cause) => {
                 tracing::error!(%cause, "request failed");
                 let body = ErrorBody {
@@ -111,13 +87,7 @@ impl IntoResponse for ApiError {
                 return (StatusCode::INTERNAL_SERVER_ERROR, Json(body)).into_response();
             }
         };
-        let body = ErrorBody {
-            error: ErrorDetail {
-                code: code.into(),
-                message: self.to_string(),
-                details,
-            },
-        };
+        let body = ErrorBody { error: ErrorDetail { code: code.into(), message: self.to_string(), details } };
         (status, Json(body)).into_response()
     }
 }

@@ -26,11 +26,7 @@ pub struct ServerLimits {
 
 impl Default for ServerLimits {
     fn default() -> Self {
-        ServerLimits {
-            max_upload_bytes: 8 << 30,
-            archive: Limits::default(),
-            max_attempts: 3,
-        }
+        ServerLimits { max_upload_bytes: 8 << 30, archive: Limits::default(), max_attempts: 3 }
     }
 }
 
@@ -44,10 +40,7 @@ pub struct AppState {
 }
 
 #[derive(OpenApi)]
-#[openapi(info(
-    title = "scanforge",
-    description = "LiDAR scan archives in; fused clouds, meshes and metrics out."
-))]
+#[openapi(info(title = "scanforge", description = "LiDAR scan archives in; fused clouds, meshes and metrics out."))]
 struct ApiDoc;
 
 /// The whole application: API, OpenAPI document and page. Used by `serve` and by tests alike.
@@ -100,24 +93,16 @@ pub async fn serve(options: ServeOptions) -> anyhow::Result<()> {
     }
     let rescued = queue.rescue_expired().await?;
     if rescued > 0 {
-        tracing::info!(
-            rescued,
-            "jobs whose worker stopped were put back in the queue"
-        );
+        tracing::info!(rescued, "jobs whose worker stopped were put back in the queue");
     }
-    let state = AppState {
-        queue: queue.clone(),
-        store: store.clone(),
-        wake: Arc::new(Notify::new()),
-        limits: options.limits,
-    };
+    let state =
+        AppState { queue: queue.clone(), store: store.clone(), wake: Arc::new(Notify::new()), limits: options.limits };
     if options.sample {
         enqueue_sample(&state).await?;
     }
 
-    let listener = tokio::net::TcpListener::bind(options.addr)
-        .await
-        .with_context(|| format!("binding {}", options.addr))?;
+    let listener =
+        tokio::net::TcpListener::bind(options.addr).await.with_context(|| format!("binding {}", options.addr))?;
     let addr = listener.local_addr()?;
     if !addr.ip().is_loopback() {
         tracing::warn!(%addr, "listening beyond loopback without authentication (tokens arrive with the service issue)");
@@ -128,18 +113,11 @@ pub async fn serve(options: ServeOptions) -> anyhow::Result<()> {
     let workers = Arc::new(Workers {
         queue,
         store,
-        config: WorkerConfig {
-            workers: options.workers,
-            limits: options.limits.archive,
-            ..WorkerConfig::default()
-        },
+        config: WorkerConfig { workers: options.workers, limits: options.limits.archive, ..WorkerConfig::default() },
         wake: state.wake.clone(),
     });
     let worker_task = tokio::spawn(workers.run(stop_rx));
-    axum::serve(listener, app(state))
-        .with_graceful_shutdown(shutdown_signal())
-        .await
-        .context("serving HTTP")?;
+    axum::serve(listener, app(state)).with_graceful_shutdown(shutdown_signal()).await.context("serving HTTP")?;
     tracing::info!("shutting down: running jobs are released for a later attempt");
     let _ = stop_tx.send(true);
     let _ = worker_task.await;
@@ -148,13 +126,7 @@ pub async fn serve(options: ServeOptions) -> anyhow::Result<()> {
 
 /// Queues the generated two-station sample so a fresh install shows a finished job.
 async fn enqueue_sample(state: &AppState) -> anyhow::Result<()> {
-    let any = state
-        .queue
-        .list(&scanforge_worker::ListFilter {
-            limit: 1,
-            ..Default::default()
-        })
-        .await?;
+    let any = state.queue.list(&scanforge_worker::ListFilter { limit: 1, ..Default::default() }).await?;
     if !any.is_empty() {
         return Ok(());
     }

@@ -1,9 +1,7 @@
 //! Opening the jobs database: SQLite in WAL mode with `synchronous=FULL` (an accepted upload
 //! survives power loss), a busy timeout, and the embedded migrations applied.
 
-use sqlx::sqlite::{
-    SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous,
-};
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};
 use std::path::Path;
 use std::time::Duration;
 
@@ -22,9 +20,6 @@ pub async fn open(path: &Path) -> anyhow::Result<SqlitePool> {
         .connect_with(options)
         .await
         .with_context(|| format!("opening the jobs database {}", path.display()))?;
-    sqlx::migrate!("../migrations")
-        .run(&pool)
-        .await
-        .context("migrating the jobs database")?;
+    sqlx::migrate!("../migrations").run(&pool).await.context("migrating the jobs database")?;
     Ok(pool)
 }

@@ -11,7 +11,5 @@ pub mod runner;
 pub mod store;
 
 pub use clock::{Clock, ManualClock, SystemClock};
-pub use queue::{
-    Job, JobQueue, JobState, Lease, ListFilter, NewJob, QueueError, SqliteQueue, StageProgress,
-};
+pub use queue::{Job, JobQueue, JobState, Lease, ListFilter, NewJob, QueueError, SqliteQueue, StageProgress};
 pub use store::{ArtifactInfo, ArtifactStore, LocalStore, StoreError};

@@ -97,31 +97,18 @@ impl Workers {
         let id = lease.job.id.clone();
         tracing::info!(job = %id, attempt = lease.job.attempt, "job started");
         let progress = Arc::new(JobProgress::new(&runner::stage_names()));
-        let (input, staging) = match (
-            self.store.input_path(&id).await,
-            self.store.staging_dir(&id, lease.job.attempt).await,
-        ) {
-            (Ok(i), Ok(s)) => (i, s),
-            (Err(e), _) | (_, Err(e)) => {
-                self.end(
-                    &lease,
-                    self.queue
-                        .fail(&lease, &format!("preparing the job: {e}"), true)
-                        .await,
-                );
-                return;
-            }
-        };
+        let (input, staging) =
+            match (self.store.input_path(&id).await, self.store.staging_dir(&id, lease.job.attempt).await) {
+                (Ok(i), Ok(s)) => (i, s),
+                (Err(e), _) | (_, Err(e)) => {
+                    self.end(&lease, self.queue.fail(&lease, &format!("preparing the job: {e}"), true).await);
+                    return;
+                }
+            };
         let task = {
-            let (progress, staging, config, limits) = (
-                progress.clone(),
-                staging.clone(),
-                lease.job.config.clone(),
-                self.config.limits,
-            );
-            tokio::task::spawn_blocking(move || {
-                runner::run_archive(&input, &config, &staging, &limits, &*progress)
-            })
+            let (progress, staging, config, limits) =
+                (progress.clone(), staging.clone(), lease.job.config.clone(), self.config.limits);
+            tokio::task::spawn_blocking(move || runner::run_archive(&input, &config, &staging, &limits, &*progress))
         };
         tokio::pin!(task);
         let mut beat = tokio::time::interval(self.config.heartbeat);
@@ -152,11 +139,7 @@ impl Workers {
         let outcome = match result {
             Ok(Ok(_metrics)) => match self.store.commit_artifacts(&id, &staging).await {
                 Ok(()) => self.queue.succeed(&lease, &progress.update()).await,
-                Err(e) => {
-                    self.queue
-                        .fail(&lease, &format!("storing the artifacts: {e}"), true)
-                        .await
-                }
+                Err(e) => self.queue.fail(&lease, &format!("storing the artifacts: {e}"), true).await,
             },
             Ok(Err(JobError::Cancelled)) if shutting_down => self.queue.release(&lease).await,
             Ok(Err(JobError::Cancelled)) => self.queue.cancelled(&lease).await,
@@ -171,9 +154,7 @@ impl Workers {
                     "the job's thread was cancelled".into()
                 };
                 tracing::error!(job = %id, error = %what, "a stage panicked");
-                self.queue
-                    .fail(&lease, &format!("internal error in a stage: {what}"), true)
-                    .await
+                self.queue.fail(&lease, &format!("internal error in a stage: {what}"), true).await
             }
         };
         self.end(&lease, outcome);

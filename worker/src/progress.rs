@@ -21,20 +21,9 @@ impl JobProgress {
     pub fn new(stage_names: &[&str]) -> Self {
         let stages = stage_names
             .iter()
-            .map(|n| StageProgress {
-                name: n.to_string(),
-                state: "pending".into(),
-                seconds: 0.0,
-                progress: 0.0,
-            })
+            .map(|n| StageProgress { name: n.to_string(), state: "pending".into(), seconds: 0.0, progress: 0.0 })
             .collect();
-        JobProgress {
-            inner: Mutex::new(Inner {
-                stages,
-                current: None,
-            }),
-            cancel: CancelFlag::default(),
-        }
+        JobProgress { inner: Mutex::new(Inner { stages, current: None }), cancel: CancelFlag::default() }
     }
 
     pub fn cancel(&self) {
@@ -55,26 +44,12 @@ impl JobProgress {
             stages[i].seconds = started.elapsed().as_secs_f64();
         }
         let total = stages.len().max(1) as f64;
-        let progress = stages
-            .iter()
-            .map(|s| if s.state == "done" { 1.0 } else { s.progress })
-            .sum::<f64>()
-            / total;
+        let progress = stages.iter().map(|s| if s.state == "done" { 1.0 } else { s.progress }).sum::<f64>() / total;
         let stage = inner
             .current
             .map(|(i, _)| stages[i].name.clone())
-            .or_else(|| {
-                stages
-                    .iter()
-                    .rev()
-                    .find(|s| s.state == "done")
-                    .map(|s| s.name.clone())
-            });
-        ProgressUpdate {
-            stage,
-            progress: progress.clamp(0.0, 1.0),
-            stages,
-        }
+            .or_else(|| stages.iter().rev().find(|s| s.state == "done").map(|s| s.name.clone()));
+        ProgressUpdate { stage, progress: progress.clamp(0.0, 1.0), stages }
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, Inner> {

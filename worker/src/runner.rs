@@ -29,19 +29,13 @@ pub enum JobError {
     #[error("cancelled")]
     Cancelled,
     #[error("writing {context}: {source}")]
-    Output {
-        context: String,
-        source: std::io::Error,
-    },
+    Output { context: String, source: std::io::Error },
 }
 
 impl JobError {
     /// Whether another attempt could succeed (the data will not change; the machine might).
     pub fn retryable(&self) -> bool {
-        matches!(
-            self,
-            JobError::Output { .. } | JobError::Input(FormatError::Io { .. })
-        )
+        matches!(self, JobError::Output { .. } | JobError::Input(FormatError::Io { .. }))
     }
 }
 
@@ -62,11 +56,8 @@ pub fn run_archive(
     limits: &Limits,
     progress: &dyn Progress,
 ) -> Result<Metrics, JobError> {
-    let config: PipelineConfig =
-        serde_json::from_value(config.clone()).map_err(|e| JobError::Config(e.to_string()))?;
-    config
-        .validate()
-        .map_err(|e| JobError::Config(e.to_string()))?;
+    let config: PipelineConfig = serde_json::from_value(config.clone()).map_err(|e| JobError::Config(e.to_string()))?;
+    config.validate().map_err(|e| JobError::Config(e.to_string()))?;
     let total = stage_names().len();
 
     progress.stage(LOAD, 0, total);
@@ -77,11 +68,7 @@ pub fn run_archive(
     }
     let mut load = StageReport::new(LOAD);
     load.seconds = started.elapsed().as_secs_f64();
-    load.points_in = report
-        .declared_points
-        .iter()
-        .map(|(_, n)| *n as usize)
-        .sum();
+    load.points_in = report.declared_points.iter().map(|(_, n)| *n as usize).sum();
     load.points_out = survey.point_count();
 
     let mut output = scanforge_pipeline::run(&survey, &config, progress)?;
@@ -92,21 +79,16 @@ pub fn run_archive(
     let metrics = &mut output.metrics;
     metrics.stages.insert(0, load);
     for (station, n) in &report.dropped_non_finite {
-        metrics.warnings.push(format!(
-            "station {station}: dropped {n} points with NaN or infinite coordinates"
-        ));
+        metrics.warnings.push(format!("station {station}: dropped {n} points with NaN or infinite coordinates"));
     }
     let mut write = StageReport::new(WRITE);
     write.points_in = output.fused.len();
     write.points_out = output.fused.len();
     write.seconds = started.elapsed().as_secs_f64();
     metrics.stages.push(write);
-    metrics.total_seconds +=
-        metrics.stages[0].seconds + metrics.stages[metrics.stages.len() - 1].seconds;
-    let json = serde_json::to_vec_pretty(&metrics).map_err(|e| JobError::Output {
-        context: "metrics.json".into(),
-        source: e.into(),
-    })?;
+    metrics.total_seconds += metrics.stages[0].seconds + metrics.stages[metrics.stages.len() - 1].seconds;
+    let json = serde_json::to_vec_pretty(&metrics)
+        .map_err(|e| JobError::Output { context: "metrics.json".into(), source: e.into() })?;
     write_file(out_dir, "metrics.json", |w| w.write_all(&json))?;
     Ok(output.metrics)
 }
@@ -118,10 +100,7 @@ pub fn write_file(
     name: &str,
     write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), JobError> {
-    let err = |source| JobError::Output {
-        context: name.to_string(),
-        source,
-    };
+    let err = |source| JobError::Output { context: name.to_string(), source };
     let tmp = dir.join(format!(".{name}.tmp"));
     let file = std::fs::File::create(&tmp).map_err(err)?;
     let mut w = std::io::BufWriter::new(file);

@@ -21,9 +21,7 @@ pub struct Archive {
 
 impl std::fmt::Debug for Archive {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Archive")
-            .field("entries", &self.entries.len())
-            .finish()
+        f.debug_struct("Archive").field("entries", &self.entries.len()).finish()
     }
 }
 
@@ -34,11 +32,9 @@ impl Archive {
     /// Opens `path` and checks its index: entry count, names, symlinks, declared sizes.
     pub fn open(path: &Path, limits: &Limits) -> Result<Archive, FormatError> {
         let display = path.display().to_string();
-        let mut file =
-            File::open(path).map_err(|e| FormatError::io(format!("opening {display}"), e))?;
+        let mut file = File::open(path).map_err(|e| FormatError::io(format!("opening {display}"), e))?;
         let mut magic = [0u8; 8];
-        let n = read_prefix(&mut file, &mut magic)
-            .map_err(|e| FormatError::io(format!("reading {display}"), e))?;
+        let n = read_prefix(&mut file, &mut magic).map_err(|e| FormatError::io(format!("reading {display}"), e))?;
         let magic = &magic[..n];
         if !(magic.starts_with(ZIP_MAGIC) || magic.starts_with(EMPTY_ZIP_MAGIC)) {
             let found = if magic.starts_with(b"ASTM-E57") {
@@ -50,15 +46,11 @@ impl Archive {
             } else {
                 format!("bytes {:?}", String::from_utf8_lossy(magic))
             };
-            return Err(FormatError::invalid(
-                Problem::new(format!("not a zip archive: found {found}")).at("byte 0"),
-            ));
+            return Err(FormatError::invalid(Problem::new(format!("not a zip archive: found {found}")).at("byte 0")));
         }
-        let file =
-            File::open(path).map_err(|e| FormatError::io(format!("opening {display}"), e))?;
-        let mut zip = zip::ZipArchive::new(BufReader::new(file)).map_err(|e| {
-            FormatError::invalid(Problem::new(format!("unreadable zip archive: {e}")))
-        })?;
+        let file = File::open(path).map_err(|e| FormatError::io(format!("opening {display}"), e))?;
+        let mut zip = zip::ZipArchive::new(BufReader::new(file))
+            .map_err(|e| FormatError::invalid(Problem::new(format!("unreadable zip archive: {e}"))))?;
         if zip.len() > limits.max_entries {
             return Err(FormatError::TooLarge(Problem::new(format!(
                 "archive has {} entries; the limit is {}",
@@ -70,20 +62,12 @@ impl Archive {
         let mut problems = Vec::new();
         let mut declared_total: u64 = 0;
         for index in 0..zip.len() {
-            let entry = zip.by_index_raw(index).map_err(|e| {
-                FormatError::invalid(Problem::new(format!(
-                    "zip entry {index} is unreadable: {e}"
-                )))
-            })?;
-            let raw_name = entry
-                .name()
-                .map(|n| n.to_string())
-                .unwrap_or_else(|_| format!("<entry {index}>"));
+            let entry = zip
+                .by_index_raw(index)
+                .map_err(|e| FormatError::invalid(Problem::new(format!("zip entry {index} is unreadable: {e}"))))?;
+            let raw_name = entry.name().map(|n| n.to_string()).unwrap_or_else(|_| format!("<entry {index}>"));
             if entry.is_symlink() {
-                problems.push(Problem::in_file(
-                    &raw_name,
-                    "symbolic links are not allowed in an archive",
-                ));
+                problems.push(Problem::in_file(&raw_name, "symbolic links are not allowed in an archive"));
                 continue;
             }
             if entry.is_dir() {
@@ -100,10 +84,7 @@ impl Archive {
             if size > limits.max_entry_bytes {
                 return Err(FormatError::TooLarge(Problem::in_file(
                     &name,
-                    format!(
-                        "entry decompresses to {size} bytes; the limit is {}",
-                        limits.max_entry_bytes
-                    ),
+                    format!("entry decompresses to {size} bytes; the limit is {}", limits.max_entry_bytes),
                 )));
             }
             check_ratio(&name, size, entry.compressed_size(), limits)?;
@@ -121,16 +102,16 @@ impl Archive {
         if !problems.is_empty() {
             return Err(FormatError::Invalid(problems));
         }
-        Ok(Archive {
-            zip: Mutex::new(zip),
-            entries,
-            limits: *limits,
-            decompressed: Mutex::new(0),
-        })
+        Ok(Archive { zip: Mutex::new(zip), entries, limits: *limits, decompressed: Mutex::new(0) })
     }
 
     pub fn contains(&self, name: &str) -> bool {
         normalise_entry_name(name).is_ok_and(|n| self.entries.contains_key(&n))
+    }
+
+    /// The size an entry declares it decompresses to.
+    pub fn declared_size(&self, name: &str) -> Option<u64> {
+        normalise_entry_name(name).ok().and_then(|n| self.entries.get(&n)).map(|&(_, size)| size)
     }
 
     /// Entry names (normalised), sorted.
@@ -150,11 +131,11 @@ impl Archive {
     }
 
     fn read_capped(&self, name: &str, max: u64) -> Result<Vec<u8>, FormatError> {
-        let key = normalise_entry_name(name)
-            .map_err(|m| FormatError::invalid(Problem::in_file(name, m)))?;
-        let &(index, declared) = self.entries.get(&key).ok_or_else(|| {
-            FormatError::invalid(Problem::in_file(name, "no such file in the archive"))
-        })?;
+        let key = normalise_entry_name(name).map_err(|m| FormatError::invalid(Problem::in_file(name, m)))?;
+        let &(index, declared) = self
+            .entries
+            .get(&key)
+            .ok_or_else(|| FormatError::invalid(Problem::in_file(name, "no such file in the archive")))?;
         let want = declared.min(max);
         let budget = {
             let used = *self.decompressed.lock().unwrap_or_else(|e| e.into_inner());
@@ -170,25 +151,22 @@ impl Archive {
             )));
         }
         let mut zip = self.zip.lock().unwrap_or_else(|e| e.into_inner());
-        let entry = zip.by_index(index).map_err(|e| {
-            FormatError::invalid(Problem::in_file(name, format!("cannot decompress: {e}")))
-        })?;
+        let entry = zip
+            .by_index(index)
+            .map_err(|e| FormatError::invalid(Problem::in_file(name, format!("cannot decompress: {e}"))))?;
         let mut bytes = Vec::with_capacity(want.min(64 << 20) as usize);
         // Read one byte past the declared size to catch an entry that lies about its size.
         let limit = if max == u64::MAX { declared + 1 } else { want };
-        entry.take(limit).read_to_end(&mut bytes).map_err(|e| {
-            FormatError::invalid(Problem::in_file(name, format!("cannot decompress: {e}")))
-        })?;
+        entry
+            .take(limit)
+            .read_to_end(&mut bytes)
+            .map_err(|e| FormatError::invalid(Problem::in_file(name, format!("cannot decompress: {e}"))))?;
         if max == u64::MAX && bytes.len() as u64 != declared {
             return Err(FormatError::invalid(Problem::in_file(
                 name,
                 format!(
                     "entry declares {declared} bytes but decompresses to {}{}",
-                    if bytes.len() as u64 > declared {
-                        "more than "
-                    } else {
-                        ""
-                    },
+                    if bytes.len() as u64 > declared { "more than " } else { "" },
                     bytes.len().min(declared as usize)
                 ),
             )));
@@ -210,8 +188,7 @@ fn read_prefix(file: &mut File, buf: &mut [u8]) -> std::io::Result<usize> {
 }
 
 fn check_ratio(name: &str, size: u64, compressed: u64, limits: &Limits) -> Result<(), FormatError> {
-    if size > limits.ratio_floor_bytes && size as f64 > limits.max_ratio * compressed.max(1) as f64
-    {
+    if size > limits.ratio_floor_bytes && size as f64 > limits.max_ratio * compressed.max(1) as f64 {
         return Err(FormatError::TooLarge(Problem::in_file(
             name,
             format!(
@@ -253,14 +230,8 @@ mod tests {
 
     #[test]
     fn names_are_normalised_or_refused() {
-        assert_eq!(
-            normalise_entry_name("./scans//a.ply").as_deref(),
-            Ok("scans/a.ply")
-        );
-        assert_eq!(
-            normalise_entry_name("scans\\a.ply").as_deref(),
-            Ok("scans/a.ply")
-        );
+        assert_eq!(normalise_entry_name("./scans//a.ply").as_deref(), Ok("scans/a.ply"));
+        assert_eq!(normalise_entry_name("scans\\a.ply").as_deref(), Ok("scans/a.ply"));
         assert!(normalise_entry_name("../etc/passwd").is_err());
         assert!(normalise_entry_name("a/../../b").is_err());
         assert!(normalise_entry_name("/etc/passwd").is_err());

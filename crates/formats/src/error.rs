@@ -14,19 +14,11 @@ pub struct Problem {
 
 impl Problem {
     pub fn new(message: impl Into<String>) -> Self {
-        Problem {
-            file: None,
-            at: None,
-            message: message.into(),
-        }
+        Problem { file: None, at: None, message: message.into() }
     }
 
     pub fn in_file(file: impl Into<String>, message: impl Into<String>) -> Self {
-        Problem {
-            file: Some(file.into()),
-            at: None,
-            message: message.into(),
-        }
+        Problem { file: Some(file.into()), at: None, message: message.into() }
     }
 
     pub fn at(mut self, at: impl Into<String>) -> Self {
@@ -64,23 +56,15 @@ pub enum FormatError {
     TooLarge(Problem),
     /// The file system failed underneath us; not the user's fault.
     #[error("{context}: {source}")]
-    Io {
-        context: String,
-        source: std::io::Error,
-    },
+    Io { context: String, source: std::io::Error },
 }
 
 fn join(problems: &[Problem]) -> String {
     match problems {
         [one] => one.to_string(),
-        many => format!(
-            "{} problems: {}",
-            many.len(),
-            many.iter()
-                .map(Problem::to_string)
-                .collect::<Vec<_>>()
-                .join("; ")
-        ),
+        many => {
+            format!("{} problems: {}", many.len(), many.iter().map(Problem::to_string).collect::<Vec<_>>().join("; "))
+        }
     }
 }
 
@@ -90,10 +74,7 @@ impl FormatError {
     }
 
     pub fn io(context: impl Into<String>, source: std::io::Error) -> Self {
-        FormatError::Io {
-            context: context.into(),
-            source,
-        }
+        FormatError::Io { context: context.into(), source }
     }
 
     /// The problems to show a user (empty for I/O failures, which are not theirs).
@@ -108,9 +89,7 @@ impl FormatError {
     /// Names the file on every problem that does not name one yet.
     pub fn in_file(self, file: &str) -> Self {
         match self {
-            FormatError::Invalid(ps) => {
-                FormatError::Invalid(ps.into_iter().map(|p| p.or_file(file)).collect())
-            }
+            FormatError::Invalid(ps) => FormatError::Invalid(ps.into_iter().map(|p| p.or_file(file)).collect()),
             FormatError::TooLarge(p) => FormatError::TooLarge(p.or_file(file)),
             io => io,
         }

@@ -50,29 +50,18 @@ pub fn inspect(path: &Path, limits: &Limits) -> Result<Inspection, FormatError> 
     let mut magic = [0u8; 4];
     {
         use std::io::Read;
-        let mut f = std::fs::File::open(path)
-            .map_err(|e| FormatError::io(format!("opening {}", path.display()), e))?;
-        let _ = f
-            .read(&mut magic)
-            .map_err(|e| FormatError::io(format!("reading {}", path.display()), e))?;
+        let mut f = std::fs::File::open(path).map_err(|e| FormatError::io(format!("opening {}", path.display()), e))?;
+        let _ = f.read(&mut magic).map_err(|e| FormatError::io(format!("reading {}", path.display()), e))?;
     }
     if &magic == b"PK\x03\x04" || &magic == b"PK\x05\x06" {
         let (survey, report) = load_survey(path, limits, LoadMode::Full)?;
-        Ok(of_survey(
-            &survey,
-            report.dropped_non_finite.iter().map(|(_, n)| n).sum(),
-        ))
+        Ok(of_survey(&survey, report.dropped_non_finite.iter().map(|(_, n)| n).sum()))
     } else {
-        let bytes = std::fs::read(path)
-            .map_err(|e| FormatError::io(format!("reading {}", path.display()), e))?;
+        let bytes = std::fs::read(path).map_err(|e| FormatError::io(format!("reading {}", path.display()), e))?;
         let (cloud, dropped) = read_cloud_file(&bytes, limits)?;
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
-        let station = summary_of_cloud(
-            name.clone().unwrap_or_default(),
-            &cloud,
-            scanforge_geom::Pose::identity(),
-            Vec::new(),
-        );
+        let station =
+            summary_of_cloud(name.clone().unwrap_or_default(), &cloud, scanforge_geom::Pose::identity(), Vec::new());
         Ok(Inspection {
             kind: "cloud",
             name,
@@ -124,15 +113,7 @@ fn of_survey(survey: &Survey, dropped_non_finite: usize) -> Inspection {
     let bounds = survey
         .stations
         .iter()
-        .filter_map(|s| {
-            Aabb::of_points(
-                &s.cloud
-                    .positions
-                    .iter()
-                    .map(|p| s.pose.apply(p))
-                    .collect::<Vec<_>>(),
-            )
-        })
+        .filter_map(|s| Aabb::of_points(&s.cloud.positions.iter().map(|p| s.pose.apply(p)).collect::<Vec<_>>()))
         .reduce(|a, b| a.union(&b));
     let gt = &survey.ground_truth;
     Inspection {

@@ -26,11 +26,7 @@ pub struct LoadReport {
 }
 
 /// Reads (or, with `LoadMode::Validate`, checks) a scan archive. Every problem found is listed.
-pub fn load_survey(
-    path: &Path,
-    limits: &Limits,
-    mode: LoadMode,
-) -> Result<(Survey, LoadReport), FormatError> {
+pub fn load_survey(path: &Path, limits: &Limits, mode: LoadMode) -> Result<(Survey, LoadReport), FormatError> {
     let archive = Archive::open(path, limits)?;
     if !archive.contains("manifest.json") {
         return Err(FormatError::invalid(Problem::new(
@@ -52,42 +48,22 @@ pub fn load_survey(
 
     for (i, entry) in manifest.stations.iter().enumerate() {
         let at = format!("stations[{i}]");
-        let pose = resolve_pose(
-            entry.pose.as_ref(),
-            scale,
-            &format!("{at}.pose"),
-            &mut problems,
-        );
+        let pose = resolve_pose(entry.pose.as_ref(), scale, &format!("{at}.pose"), &mut problems);
         let mut images = Vec::new();
         for (j, image) in entry.images.iter().enumerate() {
             let image_at = format!("{at}.images[{j}]");
             if !archive.contains(&image.file) {
-                problems.push(Problem::in_file(
-                    &image.file,
-                    format!("listed in {image_at} but not in the archive"),
-                ));
+                problems.push(Problem::in_file(&image.file, format!("listed in {image_at} but not in the archive")));
             }
-            let camera_pose = resolve_pose(
-                image.pose.as_ref(),
-                scale,
-                &format!("{image_at}.pose"),
-                &mut problems,
-            );
+            let camera_pose = resolve_pose(image.pose.as_ref(), scale, &format!("{image_at}.pose"), &mut problems);
             if let Ok(camera) = image.camera.to_camera() {
-                images.push(StationImage {
-                    file: image.file.clone(),
-                    camera,
-                    pose: camera_pose,
-                });
+                images.push(StationImage { file: image.file.clone(), camera, pose: camera_pose });
             }
         }
         if !archive.contains(&entry.cloud) {
             problems.push(Problem::in_file(
                 &entry.cloud,
-                format!(
-                    "listed as the cloud of station {:?} but not in the archive",
-                    entry.id
-                ),
+                format!("listed as the cloud of station {:?} but not in the archive", entry.id),
             ));
             continue;
         }
@@ -104,9 +80,7 @@ pub fn load_survey(
             },
             LoadMode::Full => match read_station_cloud(&archive, &entry.cloud, limits, scale) {
                 Ok((cloud, dropped)) => {
-                    report
-                        .declared_points
-                        .push((entry.id.clone(), (cloud.len() + dropped) as u64));
+                    report.declared_points.push((entry.id.clone(), (cloud.len() + dropped) as u64));
                     if dropped > 0 {
                         report.dropped_non_finite.push((entry.id.clone(), dropped));
                     }
@@ -119,13 +93,7 @@ pub fn load_survey(
                 }
             },
         };
-        stations.push(Station {
-            id: entry.id.clone(),
-            cloud,
-            pose,
-            images,
-            metadata: entry.metadata.clone(),
-        });
+        stations.push(Station { id: entry.id.clone(), cloud, pose, images, metadata: entry.metadata.clone() });
     }
 
     let ground_truth = match &manifest.ground_truth {
@@ -135,21 +103,14 @@ pub fn load_survey(
             for (id, pose) in &gt.poses {
                 out.poses.insert(
                     id.clone(),
-                    resolve_pose(
-                        Some(pose),
-                        scale,
-                        &format!("ground_truth.poses.{id}"),
-                        &mut problems,
-                    ),
+                    resolve_pose(Some(pose), scale, &format!("ground_truth.poses.{id}"), &mut problems),
                 );
             }
             for (key, file) in [("mesh", &gt.mesh), ("points", &gt.points)] {
                 let Some(file) = file else { continue };
                 if !archive.contains(file) {
-                    problems.push(Problem::in_file(
-                        file,
-                        format!("listed as ground_truth.{key} but not in the archive"),
-                    ));
+                    problems
+                        .push(Problem::in_file(file, format!("listed as ground_truth.{key} but not in the archive")));
                     continue;
                 }
                 let loaded = match mode {
@@ -170,22 +131,10 @@ pub fn load_survey(
     if !problems.is_empty() {
         return Err(FormatError::Invalid(problems));
     }
-    Ok((
-        Survey {
-            name: manifest.name.clone(),
-            stations,
-            ground_truth,
-        },
-        report,
-    ))
+    Ok((Survey { name: manifest.name.clone(), stations, ground_truth }, report))
 }
 
-fn resolve_pose(
-    entry: Option<&PoseEntry>,
-    scale: f64,
-    at: &str,
-    problems: &mut Vec<Problem>,
-) -> Pose {
+fn resolve_pose(entry: Option<&PoseEntry>, scale: f64, at: &str, problems: &mut Vec<Problem>) -> Pose {
     match entry.map(|p| p.to_pose(scale)) {
         None => Pose::identity(),
         Some(Ok(pose)) => pose,
@@ -202,13 +151,27 @@ fn check_cloud_header(archive: &Archive, name: &str, limits: &Limits) -> Result<
     match detect_cloud_format(&prefix)? {
         CloudFormat::Ply => {
             let header = ply::parse_header(&prefix, limits)?;
-            let vertices = header.element("vertex").ok_or_else(|| {
-                FormatError::invalid(Problem::new("PLY file has no vertex element").at("header"))
-            })?;
+            let vertices = header
+                .element("vertex")
+                .ok_or_else(|| FormatError::invalid(Problem::new("PLY file has no vertex element").at("header")))?;
             if vertices.count > limits.max_points_per_cloud {
                 return Err(FormatError::TooLarge(Problem::new(format!(
                     "header declares {} vertices; the limit is {}",
                     vertices.count, limits.max_points_per_cloud
+                ))));
+            }
+            // The body must at least hold what the header declares (a cheap truncation check).
+            let needed: u128 = header.body_offset as u128
+                + header
+                    .elements
+                    .iter()
+                    .map(|e| e.count as u128 * e.min_item_bytes(header.encoding) as u128)
+                    .sum::<u128>();
+            let size = archive.declared_size(name).unwrap_or(0);
+            if needed > size as u128 {
+                return Err(FormatError::invalid(Problem::new(format!(
+                    "header declares {} vertices needing at least {needed} bytes, but the file has {size} (truncated file?)",
+                    vertices.count
                 ))));
             }
             Ok(vertices.count)
@@ -238,22 +201,13 @@ fn read_station_cloud(
     Ok((cloud, dropped))
 }
 
-fn read_reference(
-    archive: &Archive,
-    name: &str,
-    limits: &Limits,
-    scale: f64,
-) -> Result<Mesh, FormatError> {
+fn read_reference(archive: &Archive, name: &str, limits: &Limits, scale: f64) -> Result<Mesh, FormatError> {
     let bytes = archive.read(name)?;
     detect_cloud_format(&bytes)?;
     let data = ply::read_ply(&bytes, limits)?;
     let mut cloud = data.cloud;
     cloud.scale(scale);
-    Ok(Mesh {
-        vertices: cloud.positions,
-        faces: data.faces,
-        colors: cloud.colors,
-    })
+    Ok(Mesh { vertices: cloud.positions, faces: data.faces, colors: cloud.colors })
 }
 
 /// Decodes one cloud file of any supported format; returns the cloud and how many non-finite

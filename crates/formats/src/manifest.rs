@@ -63,13 +63,8 @@ pub struct StationEntry {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(untagged)]
 pub enum PoseEntry {
-    Quaternion {
-        translation: [f64; 3],
-        rotation_wxyz: [f64; 4],
-    },
-    Matrix {
-        matrix: [[f64; 4]; 4],
-    },
+    Quaternion { translation: [f64; 3], rotation_wxyz: [f64; 4] },
+    Matrix { matrix: [[f64; 4]; 4] },
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -106,16 +101,7 @@ const MANIFEST_KEYS: &[&str] = &["version", "name", "units", "stations", "ground
 const STATION_KEYS: &[&str] = &["id", "cloud", "pose", "images", "platform_height"];
 const POSE_KEYS: &[&str] = &["translation", "rotation_wxyz", "matrix"];
 const IMAGE_KEYS: &[&str] = &["file", "camera", "pose"];
-const CAMERA_KEYS: &[&str] = &[
-    "model",
-    "fx",
-    "fy",
-    "cx",
-    "cy",
-    "width",
-    "height",
-    "distortion",
-];
+const CAMERA_KEYS: &[&str] = &["model", "fx", "fy", "cx", "cy", "width", "height", "distortion"];
 const GROUND_TRUTH_KEYS: &[&str] = &["mesh", "points", "poses"];
 /// The manifest versions this reader understands.
 pub const SUPPORTED_VERSIONS: &[u32] = &[1];
@@ -124,13 +110,11 @@ impl Manifest {
     /// Parses and checks `manifest.json`, listing every problem found.
     pub fn parse(bytes: &[u8]) -> Result<Manifest, FormatError> {
         let value: Value = serde_json::from_slice(bytes).map_err(|e| {
-            FormatError::invalid(
-                Problem::in_file("manifest.json", format!("not valid JSON: {e}")).at(format!(
-                    "line {} column {}",
-                    e.line(),
-                    e.column()
-                )),
-            )
+            FormatError::invalid(Problem::in_file("manifest.json", format!("not valid JSON: {e}")).at(format!(
+                "line {} column {}",
+                e.line(),
+                e.column()
+            )))
         })?;
         let mut problems = Vec::new();
         let Some(root) = value.as_object() else {
@@ -157,13 +141,7 @@ impl Manifest {
                         check_keys(img, IMAGE_KEYS, true, &at, &mut problems);
                         check_pose_keys(img.get("pose"), &format!("{at}.pose"), &mut problems);
                         if let Some(Value::Object(cam)) = img.get("camera") {
-                            check_keys(
-                                cam,
-                                CAMERA_KEYS,
-                                true,
-                                &format!("{at}.camera"),
-                                &mut problems,
-                            );
+                            check_keys(cam, CAMERA_KEYS, true, &format!("{at}.camera"), &mut problems);
                         }
                     }
                 }
@@ -173,20 +151,15 @@ impl Manifest {
             check_keys(gt, GROUND_TRUTH_KEYS, true, "ground_truth", &mut problems);
             if let Some(Value::Object(poses)) = gt.get("poses") {
                 for (id, pose) in poses {
-                    check_pose_keys(
-                        Some(pose),
-                        &format!("ground_truth.poses.{id}"),
-                        &mut problems,
-                    );
+                    check_pose_keys(Some(pose), &format!("ground_truth.poses.{id}"), &mut problems);
                 }
             }
         }
         if !problems.is_empty() {
             return Err(FormatError::Invalid(problems));
         }
-        let manifest: Manifest = serde_json::from_value(value).map_err(|e| {
-            FormatError::invalid(Problem::in_file("manifest.json", describe_serde_error(&e)))
-        })?;
+        let manifest: Manifest = serde_json::from_value(value)
+            .map_err(|e| FormatError::invalid(Problem::in_file("manifest.json", describe_serde_error(&e))))?;
         manifest.check()?;
         Ok(manifest)
     }
@@ -195,39 +168,27 @@ impl Manifest {
         let mut problems = Vec::new();
         if !SUPPORTED_VERSIONS.contains(&self.version) {
             problems.push(
-                Problem::in_file(
-                    "manifest.json",
-                    format!("version {} is not supported; expected 1", self.version),
-                )
-                .at("version"),
+                Problem::in_file("manifest.json", format!("version {} is not supported; expected 1", self.version))
+                    .at("version"),
             );
         }
         if self.stations.is_empty() {
-            problems.push(
-                Problem::in_file("manifest.json", "the archive lists no stations").at("stations"),
-            );
+            problems.push(Problem::in_file("manifest.json", "the archive lists no stations").at("stations"));
         }
         let mut seen = std::collections::BTreeSet::new();
         for (i, s) in self.stations.iter().enumerate() {
             if s.id.trim().is_empty() {
-                problems.push(
-                    Problem::in_file("manifest.json", "station id is empty")
-                        .at(format!("stations[{i}].id")),
-                );
+                problems.push(Problem::in_file("manifest.json", "station id is empty").at(format!("stations[{i}].id")));
             } else if !seen.insert(s.id.as_str()) {
                 problems.push(
-                    Problem::in_file(
-                        "manifest.json",
-                        format!("station id {:?} is used twice", s.id),
-                    )
-                    .at(format!("stations[{i}].id")),
+                    Problem::in_file("manifest.json", format!("station id {:?} is used twice", s.id))
+                        .at(format!("stations[{i}].id")),
                 );
             }
             for (j, image) in s.images.iter().enumerate() {
                 if let Err(message) = image.camera.to_camera() {
                     problems.push(
-                        Problem::in_file("manifest.json", message)
-                            .at(format!("stations[{i}].images[{j}].camera")),
+                        Problem::in_file("manifest.json", message).at(format!("stations[{i}].images[{j}].camera")),
                     );
                 }
             }
@@ -236,20 +197,13 @@ impl Manifest {
             for id in gt.poses.keys() {
                 if !seen.contains(id.as_str()) {
                     problems.push(
-                        Problem::in_file(
-                            "manifest.json",
-                            format!("pose for unknown station {id:?}"),
-                        )
-                        .at("ground_truth.poses"),
+                        Problem::in_file("manifest.json", format!("pose for unknown station {id:?}"))
+                            .at("ground_truth.poses"),
                     );
                 }
             }
         }
-        if problems.is_empty() {
-            Ok(())
-        } else {
-            Err(FormatError::Invalid(problems))
-        }
+        if problems.is_empty() { Ok(()) } else { Err(FormatError::Invalid(problems)) }
     }
 }
 
@@ -257,13 +211,9 @@ impl PoseEntry {
     /// The rigid pose, with translations converted by `metres_per_unit`.
     pub fn to_pose(&self, metres_per_unit: f64) -> Result<Pose, scanforge_geom::PoseError> {
         match self {
-            PoseEntry::Quaternion {
-                translation,
-                rotation_wxyz,
-            } => Pose::from_translation_wxyz(
-                translation.map(|v| v * metres_per_unit),
-                *rotation_wxyz,
-            ),
+            PoseEntry::Quaternion { translation, rotation_wxyz } => {
+                Pose::from_translation_wxyz(translation.map(|v| v * metres_per_unit), *rotation_wxyz)
+            }
             PoseEntry::Matrix { matrix } => {
                 let mut m = *matrix;
                 for row in m.iter_mut().take(3) {
@@ -280,14 +230,10 @@ impl CameraEntry {
         match self.model.as_str() {
             "equirectangular" => Ok(Camera::Equirectangular),
             "pinhole" => {
-                let need = |v: Option<f64>, name: &str| {
-                    v.ok_or_else(|| format!("pinhole camera needs `{name}`"))
-                };
+                let need = |v: Option<f64>, name: &str| v.ok_or_else(|| format!("pinhole camera needs `{name}`"));
                 let distortion = match self.distortion.as_deref() {
                     None => [0.0; 5],
-                    Some(d) if d.len() <= 5 => {
-                        std::array::from_fn(|i| d.get(i).copied().unwrap_or(0.0))
-                    }
+                    Some(d) if d.len() <= 5 => std::array::from_fn(|i| d.get(i).copied().unwrap_or(0.0)),
                     Some(d) => {
                         return Err(format!(
                             "distortion has {} coefficients; expected up to 5 [k1, k2, p1, p2, k3]",
@@ -305,9 +251,7 @@ impl CameraEntry {
                     distortion,
                 })
             }
-            other => Err(format!(
-                "unknown camera model {other:?}; expected \"equirectangular\" or \"pinhole\""
-            )),
+            other => Err(format!("unknown camera model {other:?}; expected \"equirectangular\" or \"pinhole\"")),
         }
     }
 }
@@ -318,11 +262,8 @@ fn check_pose_keys(pose: Option<&Value>, at: &str, problems: &mut Vec<Problem>) 
         let quaternion = obj.contains_key("translation") || obj.contains_key("rotation_wxyz");
         if quaternion && obj.contains_key("matrix") {
             problems.push(
-                Problem::in_file(
-                    "manifest.json",
-                    "give either `translation` + `rotation_wxyz` or `matrix`, not both",
-                )
-                .at(at.to_string()),
+                Problem::in_file("manifest.json", "give either `translation` + `rotation_wxyz` or `matrix`, not both")
+                    .at(at.to_string()),
             );
         }
     }
@@ -330,13 +271,7 @@ fn check_pose_keys(pose: Option<&Value>, at: &str, problems: &mut Vec<Problem>) 
 
 /// Reports unknown keys: all of them when `strict`, otherwise only those that look like a
 /// misspelling of a known key.
-fn check_keys(
-    obj: &Map<String, Value>,
-    known: &[&str],
-    strict: bool,
-    at: &str,
-    problems: &mut Vec<Problem>,
-) {
+fn check_keys(obj: &Map<String, Value>, known: &[&str], strict: bool, at: &str, problems: &mut Vec<Problem>) {
     for key in obj.keys() {
         if known.contains(&key.as_str()) {
             continue;
@@ -358,7 +293,8 @@ fn check_keys(
 fn describe_serde_error(e: &serde_json::Error) -> String {
     let text = e.to_string();
     if text.contains("did not match any variant of untagged enum PoseEntry") {
-        "a pose needs `translation` (3 numbers) with `rotation_wxyz` (4 numbers), or `matrix` (4 rows of 4 numbers)".into()
+        "a pose needs `translation` (3 numbers) with `rotation_wxyz` (4 numbers), or `matrix` (4 rows of 4 numbers)"
+            .into()
     } else {
         text
     }
@@ -379,44 +315,24 @@ mod tests {
     fn parses_units_poses_and_metadata() {
         let m = Manifest::parse(GOOD.as_bytes()).expect("valid");
         assert_eq!(m.units, Units::Millimetres);
-        assert_eq!(
-            m.stations[0].metadata.get("platform_height"),
-            Some(&serde_json::json!(1.9))
-        );
-        let pose = m.stations[0]
-            .pose
-            .as_ref()
-            .expect("pose")
-            .to_pose(m.units.to_metres())
-            .expect("rigid");
+        assert_eq!(m.stations[0].metadata.get("platform_height"), Some(&serde_json::json!(1.9)));
+        let pose = m.stations[0].pose.as_ref().expect("pose").to_pose(m.units.to_metres()).expect("rigid");
         assert_eq!(pose.translation(), [1.0, 0.0, 0.0]);
-        let pose = m.stations[1]
-            .pose
-            .as_ref()
-            .expect("pose")
-            .to_pose(m.units.to_metres())
-            .expect("rigid");
+        let pose = m.stations[1].pose.as_ref().expect("pose").to_pose(m.units.to_metres()).expect("rigid");
         assert_eq!(pose.translation(), [0.005, 0.0, 0.0]);
     }
 
     #[test]
     fn misspelled_keys_name_the_nearest_valid_key() {
         let text = GOOD.replace("\"stations\"", "\"statoins\"");
-        let err = Manifest::parse(text.as_bytes()).unwrap_err().to_string();
+        let err = Manifest::parse(text.as_bytes()).expect_err("must be refused").to_string();
         assert!(err.contains("did you mean `stations`"), "{err}");
-        let text = GOOD.replace("rotation_wxyz", "rotaton_wxyz").replace(
-            "\"cloud\": \"scans/s02.ply\"",
-            "\"clowd\": \"scans/s02.ply\"",
-        );
-        let err = Manifest::parse(text.as_bytes()).unwrap_err().to_string();
-        assert!(
-            err.contains("stations[0].pose") && err.contains("did you mean `rotation_wxyz`"),
-            "{err}"
-        );
-        assert!(
-            err.contains("stations[1]") && err.contains("did you mean `cloud`"),
-            "{err}"
-        );
+        let text = GOOD
+            .replace("rotation_wxyz", "rotaton_wxyz")
+            .replace("\"cloud\": \"scans/s02.ply\"", "\"clowd\": \"scans/s02.ply\"");
+        let err = Manifest::parse(text.as_bytes()).expect_err("must be refused").to_string();
+        assert!(err.contains("stations[0].pose") && err.contains("did you mean `rotation_wxyz`"), "{err}");
+        assert!(err.contains("stations[1]") && err.contains("did you mean `cloud`"), "{err}");
         // Keys far from every known one are kept as metadata.
         let text = GOOD.replace("platform_height", "operator_notes");
         let m = Manifest::parse(text.as_bytes()).expect("valid");
@@ -425,20 +341,15 @@ mod tests {
 
     #[test]
     fn not_json_names_the_line() {
-        let err = Manifest::parse(b"{\n  \"version\": 1,\n  oops\n}")
-            .unwrap_err()
-            .to_string();
-        assert!(
-            err.contains("not valid JSON") && err.contains("line 3"),
-            "{err}"
-        );
+        let err = Manifest::parse(b"{\n  \"version\": 1,\n  oops\n}").expect_err("must be refused").to_string();
+        assert!(err.contains("not valid JSON") && err.contains("line 3"), "{err}");
     }
 
     #[test]
     fn semantic_problems_are_all_listed() {
         let text = r#"{"version": 2, "stations": [{"id": "a", "cloud": "a.ply"}, {"id": "a", "cloud": "b.ply",
             "images": [{"file": "x.png", "camera": {"model": "fisheye"}}]}]}"#;
-        let FormatError::Invalid(problems) = Manifest::parse(text.as_bytes()).unwrap_err() else {
+        let FormatError::Invalid(problems) = Manifest::parse(text.as_bytes()).expect_err("must be refused") else {
             panic!("invalid")
         };
         assert_eq!(problems.len(), 3, "{problems:?}");

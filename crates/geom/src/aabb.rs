@@ -13,10 +13,7 @@ impl Aabb {
     pub fn of_points<'a>(points: impl IntoIterator<Item = &'a Point3>) -> Option<Aabb> {
         let mut points = points.into_iter();
         let first = *points.next()?;
-        let mut aabb = Aabb {
-            min: first,
-            max: first,
-        };
+        let mut aabb = Aabb { min: first, max: first };
         for p in points {
             aabb.include(p);
         }
@@ -38,11 +35,7 @@ impl Aabb {
     }
 
     pub fn extent(&self) -> Point3 {
-        [
-            self.max[0] - self.min[0],
-            self.max[1] - self.min[1],
-            self.max[2] - self.min[2],
-        ]
+        [self.max[0] - self.min[0], self.max[1] - self.min[1], self.max[2] - self.min[2]]
     }
 
     /// Length of the box's diagonal.

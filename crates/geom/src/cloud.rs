@@ -13,10 +13,7 @@ pub struct PointCloud {
 
 impl PointCloud {
     pub fn from_positions(positions: Vec<Point3>) -> Self {
-        PointCloud {
-            positions,
-            ..Default::default()
-        }
+        PointCloud { positions, ..Default::default() }
     }
 
     pub fn len(&self) -> usize {
@@ -52,10 +49,7 @@ impl PointCloud {
             positions: self.positions.iter().map(|p| pose.apply(p)).collect(),
             colors: self.colors.clone(),
             intensity: self.intensity.clone(),
-            normals: self
-                .normals
-                .as_ref()
-                .map(|ns| ns.iter().map(|n| pose.rotate_f32(n)).collect()),
+            normals: self.normals.as_ref().map(|ns| ns.iter().map(|n| pose.rotate_f32(n)).collect()),
         }
     }
 

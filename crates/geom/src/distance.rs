@@ -15,16 +15,7 @@ pub fn distances_to_points(query: &[Point3], reference: &[Point3]) -> Vec<f64> {
     let Ok(tree) = ImmutableKdTree::<f64, 3>::new_from_slice(reference) else {
         return vec![f64::INFINITY; query.len()];
     };
-    query
-        .par_iter()
-        .map(|p| {
-            tree.query(p)
-                .nearest_one::<SquaredEuclidean<f64>>()
-                .execute()
-                .distance
-                .sqrt()
-        })
-        .collect()
+    query.par_iter().map(|p| tree.query(p).nearest_one::<SquaredEuclidean<f64>>().execute().distance.sqrt()).collect()
 }
 
 /// Distance from each query point to the nearest point of the mesh's surface (parry's BVH).
@@ -33,18 +24,11 @@ pub fn distances_to_mesh(query: &[Point3], mesh: &Mesh) -> Vec<f64> {
     use parry3d_f64::math::Point;
     use parry3d_f64::query::PointQuery;
     use parry3d_f64::shape::TriMesh;
-    let vertices = mesh
-        .vertices
-        .iter()
-        .map(|v| Point::new(v[0], v[1], v[2]))
-        .collect();
+    let vertices = mesh.vertices.iter().map(|v| Point::new(v[0], v[1], v[2])).collect();
     let Ok(trimesh) = TriMesh::new(vertices, mesh.faces.clone()) else {
         return distances_to_points(query, &mesh.vertices);
     };
-    query
-        .par_iter()
-        .map(|p| trimesh.distance_to_local_point(&Point::new(p[0], p[1], p[2]), false))
-        .collect()
+    query.par_iter().map(|p| trimesh.distance_to_local_point(&Point::new(p[0], p[1], p[2]), false)).collect()
 }
 
 /// Order statistics of a set of distances, in metres.
@@ -91,20 +75,12 @@ mod tests {
     #[test]
     fn distance_to_a_plane_mesh_is_the_height_above_it() {
         let mesh = Mesh {
-            vertices: vec![
-                [0.0, 0.0, 0.0],
-                [1.0, 0.0, 0.0],
-                [1.0, 1.0, 0.0],
-                [0.0, 1.0, 0.0],
-            ],
+            vertices: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
             faces: vec![[0, 1, 2], [0, 2, 3]],
             colors: None,
         };
         let d = distances_to_mesh(&[[0.5, 0.5, 0.25], [0.2, 0.7, -0.1]], &mesh);
-        assert!(
-            (d[0] - 0.25).abs() < 1e-12 && (d[1] - 0.1).abs() < 1e-12,
-            "{d:?}"
-        );
+        assert!((d[0] - 0.25).abs() < 1e-12 && (d[1] - 0.1).abs() < 1e-12, "{d:?}");
         // The vertices alone would say ~0.56 for the first point: the surface is what counts.
         assert!(distances_to_points(&[[0.5, 0.5, 0.25]], &mesh.vertices)[0] > 0.5);
     }

@@ -43,10 +43,7 @@ impl Pose {
         if (norm - 1.0).abs() > QUATERNION_TOLERANCE {
             return Err(PoseError::NotUnitQuaternion { norm });
         }
-        Ok(Pose(Isometry3::from_parts(
-            Translation3::new(t[0], t[1], t[2]),
-            UnitQuaternion::from_quaternion(q),
-        )))
+        Ok(Pose(Isometry3::from_parts(Translation3::new(t[0], t[1], t[2]), UnitQuaternion::from_quaternion(q))))
     }
 
     /// From a row-major 4×4 homogeneous matrix, which must be rigid.
@@ -57,24 +54,18 @@ impl Pose {
         let m = Matrix4::from_fn(|r, c| rows[r][c]);
         let last = [m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)]];
         if last != [0.0, 0.0, 0.0, 1.0] {
-            return Err(PoseError::NotRigid {
-                reason: format!("last row is {last:?}, expected [0, 0, 0, 1]"),
-            });
+            return Err(PoseError::NotRigid { reason: format!("last row is {last:?}, expected [0, 0, 0, 1]") });
         }
         let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
         let orthogonality = (r.transpose() * r - Matrix3::identity()).abs().max();
         if orthogonality > RIGID_TOLERANCE {
             return Err(PoseError::NotRigid {
-                reason: format!(
-                    "rotation part is not orthonormal (|RᵀR − I| = {orthogonality:.2e})"
-                ),
+                reason: format!("rotation part is not orthonormal (|RᵀR − I| = {orthogonality:.2e})"),
             });
         }
         let det = r.determinant();
         if (det - 1.0).abs() > RIGID_TOLERANCE {
-            return Err(PoseError::NotRigid {
-                reason: format!("rotation has determinant {det:.6}, expected +1"),
-            });
+            return Err(PoseError::NotRigid { reason: format!("rotation has determinant {det:.6}, expected +1") });
         }
         let rotation = UnitQuaternion::from_matrix(&r);
         let t = Vector3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]);
@@ -140,14 +131,12 @@ mod tests {
         assert!(q.rotation_error_deg(&m) < 1e-9 && q.translation_error(&m) < 1e-12);
         // 90° about z takes x to y.
         let p = q.apply(&[1.0, 0.0, 0.0]);
-        assert!(
-            (p[0] - 1.0).abs() < 1e-12 && (p[1] - 3.0).abs() < 1e-12 && (p[2] - 3.0).abs() < 1e-12
-        );
+        assert!((p[0] - 1.0).abs() < 1e-12 && (p[1] - 3.0).abs() < 1e-12 && (p[2] - 3.0).abs() < 1e-12);
     }
 
     #[test]
     fn non_unit_quaternion_is_refused() {
-        let err = Pose::from_translation_wxyz([0.0; 3], [1.0, 0.1, 0.0, 0.0]).unwrap_err();
+        let err = Pose::from_translation_wxyz([0.0; 3], [1.0, 0.1, 0.0, 0.0]).expect_err("must be refused");
         assert!(matches!(err, PoseError::NotUnitQuaternion { .. }), "{err}");
         // Within tolerance it is accepted and normalised.
         let p = Pose::from_translation_wxyz([0.0; 3], [1.0005, 0.0, 0.0, 0.0]).expect("near unit");
@@ -158,21 +147,13 @@ mod tests {
     fn scaled_or_sheared_matrix_is_refused() {
         let mut m = Pose::identity().to_matrix();
         m[0][0] = 1.01;
-        assert!(matches!(
-            Pose::from_matrix(m),
-            Err(PoseError::NotRigid { .. })
-        ));
+        assert!(matches!(Pose::from_matrix(m), Err(PoseError::NotRigid { .. })));
         let mut mirror = Pose::identity().to_matrix();
         mirror[2][2] = -1.0;
-        let err = Pose::from_matrix(mirror).unwrap_err();
+        let err = Pose::from_matrix(mirror).expect_err("must be refused");
         assert!(err.to_string().contains("determinant"), "{err}");
         let mut projective = Pose::identity().to_matrix();
         projective[3][0] = 0.5;
-        assert!(
-            Pose::from_matrix(projective)
-                .unwrap_err()
-                .to_string()
-                .contains("last row")
-        );
+        assert!(Pose::from_matrix(projective).expect_err("must be refused").to_string().contains("last row"));
     }
 }

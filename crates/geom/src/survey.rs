@@ -7,15 +7,7 @@ pub enum Camera {
     /// A full panorama: row from inclination, column from azimuth (upsampling paper, Eq. 1–2).
     Equirectangular,
     /// OpenCV pinhole, with optional `[k1, k2, p1, p2, k3]` distortion.
-    Pinhole {
-        fx: f64,
-        fy: f64,
-        cx: f64,
-        cy: f64,
-        width: u32,
-        height: u32,
-        distortion: [f64; 5],
-    },
+    Pinhole { fx: f64, fy: f64, cx: f64, cy: f64, width: u32, height: u32, distortion: [f64; 5] },
 }
 
 /// A photo taken at a station; its pose maps the camera frame into the station's sensor frame.

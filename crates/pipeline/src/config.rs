@@ -29,17 +29,11 @@ mod tests {
 
     #[test]
     fn unknown_and_out_of_range_keys_are_named() {
-        let err = PipelineConfig::from_json(r#"{"thinn": {}}"#)
-            .unwrap_err()
-            .to_string();
+        let err = PipelineConfig::from_json(r#"{"thinn": {}}"#).expect_err("must be refused").to_string();
         assert!(err.contains("thinn"), "{err}");
-        let err = PipelineConfig::from_json(r#"{"thin": {"voxel_size_m": -1}}"#)
-            .unwrap_err()
-            .to_string();
+        let err =
+            PipelineConfig::from_json(r#"{"thin": {"voxel_size_m": -1}}"#).expect_err("must be refused").to_string();
         assert!(err.contains("thin.voxel_size_m"), "{err}");
-        assert_eq!(
-            PipelineConfig::from_json("{}").expect("empty is default"),
-            PipelineConfig::default()
-        );
+        assert_eq!(PipelineConfig::from_json("{}").expect("empty is default"), PipelineConfig::default());
     }
 }

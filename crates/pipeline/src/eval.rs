@@ -2,8 +2,7 @@
 //! surface (or reference points), and how far the input poses are from the true ones.
 
 use scanforge_geom::{
-    DistanceSummary, GroundTruth, Point3, Station, distances_to_mesh, distances_to_points,
-    fraction_within,
+    DistanceSummary, GroundTruth, Point3, Station, distances_to_mesh, distances_to_points, fraction_within,
 };
 use serde::Serialize;
 
@@ -34,21 +33,20 @@ pub struct PoseError {
 
 /// `None` when there is nothing to compare against.
 pub fn accuracy(points: &[Point3], stations: &[Station], truth: &GroundTruth) -> Option<Accuracy> {
-    let (reference, distances) =
-        if let Some(mesh) = truth.mesh.as_ref().filter(|m| !m.vertices.is_empty()) {
-            (
-                "mesh",
-                if mesh.faces.is_empty() {
-                    distances_to_points(points, &mesh.vertices)
-                } else {
-                    distances_to_mesh(points, mesh)
-                },
-            )
-        } else if let Some(reference) = truth.points.as_ref().filter(|p| !p.is_empty()) {
-            ("points", distances_to_points(points, reference))
-        } else {
-            return None;
-        };
+    let (reference, distances) = if let Some(mesh) = truth.mesh.as_ref().filter(|m| !m.vertices.is_empty()) {
+        (
+            "mesh",
+            if mesh.faces.is_empty() {
+                distances_to_points(points, &mesh.vertices)
+            } else {
+                distances_to_mesh(points, mesh)
+            },
+        )
+    } else if let Some(reference) = truth.points.as_ref().filter(|p| !p.is_empty()) {
+        ("points", distances_to_points(points, reference))
+    } else {
+        return None;
+    };
     let summary = DistanceSummary::of(&distances)?;
     let poses = stations
         .iter()

@@ -38,13 +38,7 @@ pub struct StageReport {
 
 impl StageReport {
     pub fn new(name: &'static str) -> Self {
-        StageReport {
-            name,
-            seconds: 0.0,
-            points_in: 0,
-            points_out: 0,
-            extra: Map::new(),
-        }
+        StageReport { name, seconds: 0.0, points_in: 0, points_out: 0, extra: Map::new() }
     }
 
     pub fn set(&mut self, key: &str, value: impl Into<Value>) {

@@ -17,17 +17,10 @@ pub struct Output {
 pub const STAGES: &[&str] = &[to_world::NAME, thin::NAME, merge::NAME, "evaluate"];
 
 /// Runs the whole pipeline on a survey.
-pub fn run(
-    survey: &Survey,
-    config: &PipelineConfig,
-    progress: &dyn Progress,
-) -> Result<Output, PipelineError> {
+pub fn run(survey: &Survey, config: &PipelineConfig, progress: &dyn Progress) -> Result<Output, PipelineError> {
     config.validate()?;
     let started = Instant::now();
-    let input = InputSummary {
-        stations: survey.stations.len(),
-        points: survey.point_count(),
-    };
+    let input = InputSummary { stations: survey.stations.len(), points: survey.point_count() };
     if input.points == 0 {
         return Err(PipelineError::EmptyInput("the survey has no points".into()));
     }
@@ -49,13 +42,8 @@ pub fn run(
         .iter()
         .filter_map(PointCloud::bounds)
         .reduce(|a, b| a.union(&b))
-        .unwrap_or(Aabb {
-            min: [0.0; 3],
-            max: [0.0; 3],
-        });
-    let resolved = PipelineConfig {
-        thin: config.thin.resolved(&bounds),
-    };
+        .unwrap_or(Aabb { min: [0.0; 3], max: [0.0; 3] });
+    let resolved = PipelineConfig { thin: config.thin.resolved(&bounds) };
     let mut s = stage(1);
     let thinned = thin::run(world, &resolved.thin, progress, &mut s.0)?;
     finish(s, &mut stages);
@@ -92,13 +80,7 @@ mod tests {
         // expressed in the sensor frame of `pose`.
         let inv = pose.inverse();
         let positions = (0..200 * 200)
-            .map(|i| {
-                inv.apply(&[
-                    (i % 200) as f64 * 0.005 + offset,
-                    (i / 200) as f64 * 0.005,
-                    0.0,
-                ])
-            })
+            .map(|i| inv.apply(&[(i % 200) as f64 * 0.005 + offset, (i / 200) as f64 * 0.005, 0.0]))
             .collect();
         Station {
             id: id.into(),
@@ -111,53 +93,26 @@ mod tests {
 
     #[test]
     fn posed_stations_land_on_the_reference_surface() {
-        let a = plane_station(
-            "a",
-            Pose::from_translation_wxyz([1.0, 2.0, 3.0], [0.9, 0.1, 0.3, 0.3]).expect("unit"),
-            0.0,
-        );
+        let a =
+            plane_station("a", Pose::from_translation_wxyz([1.0, 2.0, 3.0], [0.9, 0.1, 0.3, 0.3]).expect("unit"), 0.0);
         let b = plane_station("b", Pose::identity(), 0.5);
         let mesh = Mesh {
-            vertices: vec![
-                [-1.0, -1.0, 0.0],
-                [3.0, -1.0, 0.0],
-                [3.0, 3.0, 0.0],
-                [-1.0, 3.0, 0.0],
-            ],
+            vertices: vec![[-1.0, -1.0, 0.0], [3.0, -1.0, 0.0], [3.0, 3.0, 0.0], [-1.0, 3.0, 0.0]],
             faces: vec![[0, 1, 2], [0, 2, 3]],
             colors: None,
         };
         let survey = Survey {
             name: None,
             stations: vec![a, b],
-            ground_truth: GroundTruth {
-                mesh: Some(mesh),
-                ..Default::default()
-            },
+            ground_truth: GroundTruth { mesh: Some(mesh), ..Default::default() },
         };
-        let config = PipelineConfig {
-            thin: thin::Params {
-                voxel_size_m: Some(0.01),
-                ..Default::default()
-            },
-        };
+        let config = PipelineConfig { thin: thin::Params { voxel_size_m: Some(0.01), ..Default::default() } };
         let out = run(&survey, &config, &NoProgress).expect("runs");
         let accuracy = out.metrics.ground_truth.as_ref().expect("has ground truth");
         assert!(accuracy.p95_distance_m < 1e-9, "{accuracy:?}");
         // Two 1 m² patches overlapping by half, thinned to 1 cm voxels per station: ~2 × 100².
-        assert!(
-            (out.fused.len() as f64 - 20_000.0).abs() < 600.0,
-            "{}",
-            out.fused.len()
-        );
-        assert_eq!(
-            out.metrics
-                .stages
-                .iter()
-                .map(|s| s.name)
-                .collect::<Vec<_>>(),
-            STAGES
-        );
+        assert!((out.fused.len() as f64 - 20_000.0).abs() < 600.0, "{}", out.fused.len());
+        assert_eq!(out.metrics.stages.iter().map(|s| s.name).collect::<Vec<_>>(), STAGES);
     }
 
     #[test]
@@ -170,11 +125,8 @@ mod tests {
                 true
             }
         }
-        let survey = Survey {
-            stations: vec![plane_station("a", Pose::identity(), 0.0)],
-            ..Default::default()
-        };
-        let err = run(&survey, &PipelineConfig::default(), &Cancelled).unwrap_err();
+        let survey = Survey { stations: vec![plane_station("a", Pose::identity(), 0.0)], ..Default::default() };
+        let err = run(&survey, &PipelineConfig::default(), &Cancelled).expect_err("must be refused");
         assert!(matches!(err, PipelineError::Cancelled { .. }), "{err}");
     }
 }

@@ -26,34 +26,21 @@ pub fn room() -> Scene {
 /// frame, coloured by the surface they hit.
 pub fn scan(scene: &Scene, pose: &Pose, rng: &mut ChaCha8Rng) -> PointCloud {
     let origin = pose.translation();
-    let mut cloud = PointCloud {
-        colors: Some(Vec::new()),
-        ..Default::default()
-    };
+    let mut cloud = PointCloud { colors: Some(Vec::new()), ..Default::default() };
     let inverse = pose.inverse();
     for e in 0..ELEVATION_STEPS {
-        let elevation = -std::f64::consts::FRAC_PI_2
-            + (e as f64 + 0.5) * std::f64::consts::PI / ELEVATION_STEPS as f64;
+        let elevation = -std::f64::consts::FRAC_PI_2 + (e as f64 + 0.5) * std::f64::consts::PI / ELEVATION_STEPS as f64;
         for a in 0..AZIMUTH_STEPS {
             let azimuth = a as f64 * std::f64::consts::TAU / AZIMUTH_STEPS as f64;
-            let local = [
-                elevation.cos() * azimuth.cos(),
-                elevation.cos() * azimuth.sin(),
-                elevation.sin(),
-            ];
+            let local = [elevation.cos() * azimuth.cos(), elevation.cos() * azimuth.sin(), elevation.sin()];
             let world = pose.rotate_f32(&local.map(|v| v as f32)).map(|v| v as f64);
             let Some((range, color)) = scene.cast(origin, world, 50.0) else {
                 continue;
             };
             // Box–Muller: a normal sample from two uniforms.
             let (u1, u2): (f64, f64) = (rng.random::<f64>().max(1e-12), rng.random());
-            let noisy = range
-                + RANGE_NOISE_M * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
-            let hit = [
-                origin[0] + world[0] * noisy,
-                origin[1] + world[1] * noisy,
-                origin[2] + world[2] * noisy,
-            ];
+            let noisy = range + RANGE_NOISE_M * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+            let hit = [origin[0] + world[0] * noisy, origin[1] + world[1] * noisy, origin[2] + world[2] * noisy];
             cloud.positions.push(inverse.apply(&hit));
             if let Some(colors) = cloud.colors.as_mut() {
                 colors.push(color);
@@ -69,14 +56,8 @@ pub fn two_station_room_archive(seed: u64) -> std::io::Result<Vec<u8>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let yaw = |angle: f64| [(angle / 2.0).cos(), 0.0, 0.0, (angle / 2.0).sin()];
     let poses = [
-        (
-            "s01",
-            Pose::from_translation_wxyz([1.5, 1.0, 1.2], yaw(0.3)),
-        ),
-        (
-            "s02",
-            Pose::from_translation_wxyz([4.2, 1.6, 1.2], yaw(-1.1)),
-        ),
+        ("s01", Pose::from_translation_wxyz([1.5, 1.0, 1.2], yaw(0.3))),
+        ("s02", Pose::from_translation_wxyz([4.2, 1.6, 1.2], yaw(-1.1))),
     ];
     let mut zip = zip::ZipWriter::new(Cursor::new(Vec::new()));
     let options = SimpleFileOptions::default().last_modified_time(zip::DateTime::default());
@@ -86,18 +67,13 @@ pub fn two_station_room_archive(seed: u64) -> std::io::Result<Vec<u8>> {
         let pose = pose.map_err(std::io::Error::other)?;
         let cloud = scan(&scene, &pose, &mut rng);
         let file = format!("scans/{id}.ply");
-        zip.start_file(&file, options)
-            .map_err(std::io::Error::other)?;
+        zip.start_file(&file, options).map_err(std::io::Error::other)?;
         scanforge_formats::ply::write_cloud(&cloud, &mut zip)?;
         let pose_json = serde_json::json!({ "translation": pose.translation(), "rotation_wxyz": pose.rotation_wxyz() });
         stations.push(serde_json::json!({ "id": id, "cloud": file, "pose": pose_json, "platform_height": 1.2 }));
-        truth.insert(
-            id.to_string(),
-            serde_json::json!({ "matrix": pose.to_matrix() }),
-        );
+        truth.insert(id.to_string(), serde_json::json!({ "matrix": pose.to_matrix() }));
     }
-    zip.start_file("gt/room.ply", options)
-        .map_err(std::io::Error::other)?;
+    zip.start_file("gt/room.ply", options).map_err(std::io::Error::other)?;
     scanforge_formats::ply::write_mesh(&scene.mesh, &mut zip)?;
     let manifest = serde_json::json!({
         "version": 1,
@@ -106,13 +82,8 @@ pub fn two_station_room_archive(seed: u64) -> std::io::Result<Vec<u8>> {
         "stations": stations,
         "ground_truth": { "mesh": "gt/room.ply", "poses": truth },
     });
-    zip.start_file("manifest.json", options)
-        .map_err(std::io::Error::other)?;
-    zip.write_all(
-        serde_json::to_string_pretty(&manifest)
-            .map_err(std::io::Error::other)?
-            .as_bytes(),
-    )?;
+    zip.start_file("manifest.json", options).map_err(std::io::Error::other)?;
+    zip.write_all(serde_json::to_string_pretty(&manifest).map_err(std::io::Error::other)?.as_bytes())?;
     Ok(zip.finish().map_err(std::io::Error::other)?.into_inner())
 }
 
@@ -123,8 +94,7 @@ mod tests {
     #[test]
     fn scans_lie_on_the_true_surface_within_the_noise() {
         let scene = room();
-        let pose =
-            Pose::from_translation_wxyz([1.5, 1.0, 1.2], [1.0, 0.0, 0.0, 0.0]).expect("unit");
+        let pose = Pose::from_translation_wxyz([1.5, 1.0, 1.2], [1.0, 0.0, 0.0, 0.0]).expect("unit");
         let cloud = scan(&scene, &pose, &mut ChaCha8Rng::seed_from_u64(1));
         // A closed room: every ray hits something.
         assert_eq!(cloud.len(), AZIMUTH_STEPS * ELEVATION_STEPS);

@@ -73,33 +73,19 @@ pub struct ListQuery {
         (status = 415, description = "unsupported content type", body = ErrorBody),
         (status = 422, description = "the archive is not valid", body = ErrorBody),
     ))]
-async fn create_job(
-    State(state): State<AppState>,
-    headers: HeaderMap,
-    request: Request,
-) -> Result<Response, ApiError> {
-    let content_type = headers
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .unwrap_or("")
-        .to_ascii_lowercase();
+async fn create_job(State(state): State<AppState>, headers: HeaderMap, request: Request) -> Result<Response, ApiError> {
+    let content_type =
+        headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).unwrap_or("").to_ascii_lowercase();
     let max = state.limits.max_upload_bytes;
     let (archive, config_text, input_name) = if content_type.starts_with("multipart/form-data") {
         read_multipart(&state, request, max).await?
-    } else if [
-        "application/zip",
-        "application/octet-stream",
-        "application/x-zip-compressed",
-    ]
-    .iter()
-    .any(|t| content_type.starts_with(t))
+    } else if ["application/zip", "application/octet-stream", "application/x-zip-compressed"]
+        .iter()
+        .any(|t| content_type.starts_with(t))
     {
         let path = state.store.incoming_path()?;
         let file = stream_to_file(request.into_body().into_data_stream(), path, max).await?;
-        let name = headers
-            .get("x-filename")
-            .and_then(|v| v.to_str().ok())
-            .map(str::to_string);
+        let name = headers.get("x-filename").and_then(|v| v.to_str().ok()).map(str::to_string);
         (file, None, name)
     } else {
         return Err(ApiError::UnsupportedMediaType(format!(
@@ -107,17 +93,11 @@ async fn create_job(
         )));
     };
 
-    let config = match config_text
-        .as_deref()
-        .map(str::trim)
-        .filter(|t| !t.is_empty())
-    {
+    let config = match config_text.as_deref().map(str::trim).filter(|t| !t.is_empty()) {
         None => serde_json::json!({}),
         Some(text) => {
-            PipelineConfig::from_json(text)
-                .map_err(|e| ApiError::bad_request("config_invalid", e.to_string()))?;
-            serde_json::from_str(text)
-                .map_err(|e| ApiError::bad_request("config_invalid", e.to_string()))?
+            PipelineConfig::from_json(text).map_err(|e| ApiError::bad_request("config_invalid", e.to_string()))?;
+            serde_json::from_str(text).map_err(|e| ApiError::bad_request("config_invalid", e.to_string()))?
         }
     };
 
@@ -145,16 +125,9 @@ async fn create_job(
         .await?;
     state.wake.notify_one();
     tracing::info!(job = %id, bytes, "job queued");
-    let location = HeaderValue::from_str(&format!("/api/v1/jobs/{id}"))
-        .map_err(|e| ApiError::internal("location header", e))?;
-    Ok((
-        StatusCode::ACCEPTED,
-        [(header::LOCATION, location)],
-        Json(JobResource {
-            job,
-            artifacts: None,
-        }),
-    )
+    let location =
+        HeaderValue::from_str(&format!("/api/v1/jobs/{id}")).map_err(|e| ApiError::internal("location header", e))?;
+    Ok((StatusCode::ACCEPTED, [(header::LOCATION, location)], Json(JobResource { job, artifacts: None }))
         .into_response())
 }
 
@@ -164,10 +137,7 @@ async fn read_multipart(
     max: u64,
 ) -> Result<(IncomingFile, Option<String>, Option<String>), ApiError> {
     let bad = |e: axum::extract::multipart::MultipartError| {
-        ApiError::bad_request(
-            "multipart_invalid",
-            format!("malformed multipart body: {}", e.body_text()),
-        )
+        ApiError::bad_request("multipart_invalid", format!("malformed multipart body: {}", e.body_text()))
     };
     let mut multipart = Multipart::from_request(request, &())
         .await
@@ -201,55 +171,32 @@ async fn read_multipart(
             }
         }
     }
-    let archive = archive.ok_or_else(|| {
-        ApiError::bad_request(
-            "archive_missing",
-            "the multipart body has no `archive` file part",
-        )
-    })?;
+    let archive = archive
+        .ok_or_else(|| ApiError::bad_request("archive_missing", "the multipart body has no `archive` file part"))?;
     Ok((archive, config, name))
 }
 
 /// List jobs, newest first.
 #[utoipa::path(get, path = "/api/v1/jobs", tag = "jobs", params(ListQuery),
     responses((status = 200, body = JobList), (status = 400, body = ErrorBody)))]
-async fn list_jobs(
-    State(state): State<AppState>,
-    Query(q): Query<ListQuery>,
-) -> Result<Json<JobList>, ApiError> {
+async fn list_jobs(State(state): State<AppState>, Query(q): Query<ListQuery>) -> Result<Json<JobList>, ApiError> {
     let job_state = match q.state.as_deref() {
         None => None,
         Some(s) => Some(JobState::parse(s).ok_or_else(|| {
-            ApiError::bad_request("query_invalid", format!("unknown state {s:?}; expected queued, running, retrying, succeeded, failed or cancelled"))
+            ApiError::bad_request(
+                "query_invalid",
+                format!("unknown state {s:?}; expected queued, running, retrying, succeeded, failed or cancelled"),
+            )
         })?),
     };
     let limit = q.limit.unwrap_or(50);
     if !(1..=200).contains(&limit) {
-        return Err(ApiError::bad_request(
-            "query_invalid",
-            format!("limit {limit} is out of range; expected 1–200"),
-        ));
+        return Err(ApiError::bad_request("query_invalid", format!("limit {limit} is out of range; expected 1–200")));
     }
-    let filter = ListFilter {
-        tenant: Some(LOCAL_TENANT.into()),
-        state: job_state,
-        limit,
-        before: q.cursor,
-    };
+    let filter = ListFilter { tenant: Some(LOCAL_TENANT.into()), state: job_state, limit, before: q.cursor };
     let jobs = state.queue.list(&filter).await?;
-    let next_cursor = (jobs.len() == limit as usize)
-        .then(|| jobs.last().map(|j| j.id.clone()))
-        .flatten();
-    Ok(Json(JobList {
-        jobs: jobs
-            .into_iter()
-            .map(|job| JobResource {
-                job,
-                artifacts: None,
-            })
-            .collect(),
-        next_cursor,
-    }))
+    let next_cursor = (jobs.len() == limit as usize).then(|| jobs.last().map(|j| j.id.clone())).flatten();
+    Ok(Json(JobList { jobs: jobs.into_iter().map(|job| JobResource { job, artifacts: None }).collect(), next_cursor }))
 }
 
 async fn find_job(state: &AppState, id: &str) -> Result<Job, ApiError> {
@@ -262,49 +209,32 @@ async fn find_job(state: &AppState, id: &str) -> Result<Job, ApiError> {
 /// One job, with its artifacts once it succeeded.
 #[utoipa::path(get, path = "/api/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "job id")),
     responses((status = 200, body = JobResource), (status = 404, body = ErrorBody)))]
-async fn get_job(
-    State(state): State<AppState>,
-    Path(id): Path<String>,
-) -> Result<Json<JobResource>, ApiError> {
+async fn get_job(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<JobResource>, ApiError> {
     let job = find_job(&state, &id).await?;
-    let artifacts = if job.state == JobState::Succeeded {
-        Some(state.store.list(&id).await?)
-    } else {
-        None
-    };
+    let artifacts = if job.state == JobState::Succeeded { Some(state.store.list(&id).await?) } else { None };
     Ok(Json(JobResource { job, artifacts }))
 }
 
 /// The job's metrics document (`metrics.json`): stage timings, point counts, accuracy.
 #[utoipa::path(get, path = "/api/v1/jobs/{id}/metrics", tag = "jobs", params(("id" = String, Path, description = "job id")),
     responses((status = 200, description = "the metrics document", content_type = "application/json"), (status = 404, body = ErrorBody)))]
-async fn get_metrics(
-    State(state): State<AppState>,
-    Path(id): Path<String>,
-) -> Result<Response, ApiError> {
+async fn get_metrics(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
     find_job(&state, &id).await?;
     let path = state
         .store
         .artifact_path(&id, "metrics.json")
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("job {id} has no metrics yet")))?;
-    let bytes = tokio::fs::read(&path)
-        .await
-        .map_err(|e| ApiError::internal("reading metrics", e))?;
+    let bytes = tokio::fs::read(&path).await.map_err(|e| ApiError::internal("reading metrics", e))?;
     Ok(([(header::CONTENT_TYPE, "application/json")], bytes).into_response())
 }
 
 /// The job's artifacts.
 #[utoipa::path(get, path = "/api/v1/jobs/{id}/artifacts", tag = "jobs", params(("id" = String, Path, description = "job id")),
     responses((status = 200, body = ArtifactList), (status = 404, body = ErrorBody)))]
-async fn list_artifacts(
-    State(state): State<AppState>,
-    Path(id): Path<String>,
-) -> Result<Json<ArtifactList>, ApiError> {
+async fn list_artifacts(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<ArtifactList>, ApiError> {
     find_job(&state, &id).await?;
-    Ok(Json(ArtifactList {
-        artifacts: state.store.list(&id).await?,
-    }))
+    Ok(Json(ArtifactList { artifacts: state.store.list(&id).await? }))
 }
 
 /// Download one artifact.
@@ -321,14 +251,8 @@ async fn get_artifact(
         .artifact_path(&id, &name)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("job {id} has no artifact {name:?}")))?;
-    let file = tokio::fs::File::open(&path)
-        .await
-        .map_err(|e| ApiError::internal("opening artifact", e))?;
-    let len = file
-        .metadata()
-        .await
-        .map_err(|e| ApiError::internal("reading artifact", e))?
-        .len();
+    let file = tokio::fs::File::open(&path).await.map_err(|e| ApiError::internal("opening artifact", e))?;
+    let len = file.metadata().await.map_err(|e| ApiError::internal("reading artifact", e))?.len();
     let body = Body::from_stream(tokio_util::io::ReaderStream::new(file));
     let disposition = format!("attachment; filename=\"{name}\"");
     Ok((

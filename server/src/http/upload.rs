@@ -33,50 +33,29 @@ impl Drop for IncomingFile {
 }
 
 /// Streams `body` to `path`, refusing with 413 past `max_bytes`.
-pub async fn stream_to_file<S, E>(
-    mut body: S,
-    path: PathBuf,
-    max_bytes: u64,
-) -> Result<IncomingFile, ApiError>
+pub async fn stream_to_file<S, E>(mut body: S, path: PathBuf, max_bytes: u64) -> Result<IncomingFile, ApiError>
 where
     S: Stream<Item = Result<Bytes, E>> + Unpin,
     E: std::fmt::Display,
 {
-    let mut incoming = IncomingFile {
-        path: Some(path.clone()),
-        bytes: 0,
-    };
-    let mut file = tokio::fs::File::create(&path)
-        .await
-        .map_err(|e| ApiError::internal("creating the upload file", e))?;
+    let mut incoming = IncomingFile { path: Some(path.clone()), bytes: 0 };
+    let mut file =
+        tokio::fs::File::create(&path).await.map_err(|e| ApiError::internal("creating the upload file", e))?;
     while let Some(chunk) = body.next().await {
-        let chunk = chunk.map_err(|e| {
-            ApiError::bad_request(
-                "upload_interrupted",
-                format!("the upload was interrupted: {e}"),
-            )
-        })?;
+        let chunk = chunk
+            .map_err(|e| ApiError::bad_request("upload_interrupted", format!("the upload was interrupted: {e}")))?;
         incoming.bytes += chunk.len() as u64;
         if incoming.bytes > max_bytes {
             return Err(ApiError::TooLarge {
-                message: format!(
-                    "the upload is larger than the server's limit of {max_bytes} bytes"
-                ),
+                message: format!("the upload is larger than the server's limit of {max_bytes} bytes"),
                 details: vec![],
             });
         }
-        file.write_all(&chunk)
-            .await
-            .map_err(|e| ApiError::internal("writing the upload", e))?;
+        file.write_all(&chunk).await.map_err(|e| ApiError::internal("writing the upload", e))?;
     }
-    file.sync_all()
-        .await
-        .map_err(|e| ApiError::internal("syncing the upload", e))?;
+    file.sync_all().await.map_err(|e| ApiError::internal("syncing the upload", e))?;
     if incoming.bytes == 0 {
-        return Err(ApiError::bad_request(
-            "upload_empty",
-            "the upload is empty; send a scan archive",
-        ));
+        return Err(ApiError::bad_request("upload_empty", "the upload is empty; send a scan archive"));
     }
     Ok(incoming)
 }

@@ -48,10 +48,7 @@ impl JobState {
     }
 
     pub fn is_terminal(self) -> bool {
-        matches!(
-            self,
-            JobState::Succeeded | JobState::Failed | JobState::Cancelled
-        )
+        matches!(self, JobState::Succeeded | JobState::Failed | JobState::Cancelled)
     }
 }
 
@@ -154,12 +151,7 @@ pub trait JobQueue: Send + Sync {
     /// Atomically takes the next runnable job, or `None`.
     async fn claim(&self, owner: &str, lease: Duration) -> Result<Option<Lease>, QueueError>;
     /// Extends the lease and records progress; returns whether a cancel was requested.
-    async fn heartbeat(
-        &self,
-        lease: &Lease,
-        update: &ProgressUpdate,
-        extend: Duration,
-    ) -> Result<bool, QueueError>;
+    async fn heartbeat(&self, lease: &Lease, update: &ProgressUpdate, extend: Duration) -> Result<bool, QueueError>;
     async fn succeed(&self, lease: &Lease, update: &ProgressUpdate) -> Result<(), QueueError>;
     /// Ends the attempt with an error: `retryable` errors go back to `retrying` while attempts
     /// remain, others fail the job at once.

@@ -1,6 +1,4 @@
-use super::{
-    Job, JobQueue, JobState, Lease, ListFilter, NewJob, ProgressUpdate, QueueError, StageProgress,
-};
+use super::{Job, JobQueue, JobState, Lease, ListFilter, NewJob, ProgressUpdate, QueueError, StageProgress};
 use crate::clock::{Clock, rfc3339};
 use async_trait::async_trait;
 use sqlx::sqlite::{SqlitePool, SqliteRow};
@@ -21,11 +19,7 @@ pub struct SqliteQueue {
 
 impl SqliteQueue {
     pub fn new(pool: SqlitePool, clock: Arc<dyn Clock>) -> Self {
-        SqliteQueue {
-            pool,
-            clock,
-            retry_base: Duration::from_secs(2),
-        }
+        SqliteQueue { pool, clock, retry_base: Duration::from_secs(2) }
     }
 
     pub fn with_retry_base(mut self, base: Duration) -> Self {
@@ -60,20 +54,17 @@ fn job_from_row(row: &SqliteRow) -> Result<Job, QueueError> {
     let state: String = row.try_get("state")?;
     let stages: String = row.try_get("stages")?;
     let config: String = row.try_get("config")?;
-    let ms = |name: &str| -> Result<Option<String>, QueueError> {
-        Ok(row.try_get::<Option<i64>, _>(name)?.map(rfc3339))
-    };
+    let ms =
+        |name: &str| -> Result<Option<String>, QueueError> { Ok(row.try_get::<Option<i64>, _>(name)?.map(rfc3339)) };
     Ok(Job {
         id: row.try_get("id")?,
         tenant: row.try_get("tenant")?,
-        state: JobState::parse(&state)
-            .ok_or_else(|| QueueError::Data(format!("unknown state {state:?}")))?,
+        state: JobState::parse(&state).ok_or_else(|| QueueError::Data(format!("unknown state {state:?}")))?,
         attempt: row.try_get::<i64, _>("attempt")? as u32,
         max_attempts: row.try_get::<i64, _>("max_attempts")? as u32,
         stage: row.try_get("stage")?,
         progress: row.try_get("progress")?,
-        stages: serde_json::from_str::<Vec<StageProgress>>(&stages)
-            .map_err(|e| QueueError::Data(e.to_string()))?,
+        stages: serde_json::from_str::<Vec<StageProgress>>(&stages).map_err(|e| QueueError::Data(e.to_string()))?,
         error: row.try_get("error")?,
         config: serde_json::from_str(&config).map_err(|e| QueueError::Data(e.to_string()))?,
         input_name: row.try_get("input_name")?,
@@ -113,13 +104,7 @@ impl JobQueue for SqliteQueue {
 
     async fn get(&self, id: &str) -> Result<Option<Job>, QueueError> {
         let sql = format!("SELECT {COLUMNS} FROM jobs WHERE id = ?");
-        sqlx::query(&sql)
-            .bind(id)
-            .fetch_optional(&self.pool)
-            .await?
-            .as_ref()
-            .map(job_from_row)
-            .transpose()
+        sqlx::query(&sql).bind(id).fetch_optional(&self.pool).await?.as_ref().map(job_from_row).transpose()
     }
 
     async fn list(&self, filter: &ListFilter) -> Result<Vec<Job>, QueueError> {
@@ -157,21 +142,12 @@ impl JobQueue for SqliteQueue {
             .fetch_optional(&self.pool)
             .await?;
         Ok(match row {
-            Some(row) => Some(Lease {
-                job: job_from_row(&row)?,
-                token,
-                owner: owner.to_string(),
-            }),
+            Some(row) => Some(Lease { job: job_from_row(&row)?, token, owner: owner.to_string() }),
             None => None,
         })
     }
 
-    async fn heartbeat(
-        &self,
-        lease: &Lease,
-        update: &ProgressUpdate,
-        extend: Duration,
-    ) -> Result<bool, QueueError> {
+    async fn heartbeat(&self, lease: &Lease, update: &ProgressUpdate, extend: Duration) -> Result<bool, QueueError> {
         let now = self.clock.now_ms();
         let row = sqlx::query(
             "UPDATE jobs SET lease_expires_at = ?1, stage = ?2, progress = ?3, stages = ?4
@@ -272,9 +248,7 @@ mod tests {
 
     async fn queue(clock: &ManualClock) -> (SqliteQueue, tempfile::TempDir) {
         let dir = tempfile::tempdir().expect("tempdir");
-        let pool = crate::db::open(&dir.path().join("jobs.db"))
-            .await
-            .expect("db");
+        let pool = crate::db::open(&dir.path().join("jobs.db")).await.expect("db");
         (SqliteQueue::new(pool, Arc::new(clock.clone())), dir)
     }
 
@@ -308,11 +282,7 @@ mod tests {
         let mut set = tokio::task::JoinSet::new();
         for i in 0..n {
             let q = q.clone();
-            set.spawn(async move {
-                q.claim(&format!("w{i}"), Duration::from_secs(30))
-                    .await
-                    .expect("claim")
-            });
+            set.spawn(async move { q.claim(&format!("w{i}"), Duration::from_secs(30)).await.expect("claim") });
         }
         set.join_all().await
     }
@@ -322,38 +292,21 @@ mod tests {
         let clock = ManualClock::at(1_000_000);
         let (q, _dir) = queue(&clock).await;
         q.enqueue(new_job(1)).await.expect("enqueue");
-        let first = q
-            .claim("w1", Duration::from_secs(30))
-            .await
-            .expect("claim")
-            .expect("a job");
+        let first = q.claim("w1", Duration::from_secs(30)).await.expect("claim").expect("a job");
         assert_eq!(first.job.attempt, 1);
         clock.advance(31_000);
         assert_eq!(q.rescue_expired().await.expect("rescue"), 1);
-        assert_eq!(
-            q.get("job-1").await.expect("get").expect("exists").state,
-            JobState::Retrying
-        );
+        assert_eq!(q.get("job-1").await.expect("get").expect("exists").state, JobState::Retrying);
         // The first worker wakes up: its completion is fenced off.
-        assert!(matches!(
-            q.succeed(&first, &ProgressUpdate::default()).await,
-            Err(QueueError::LeaseLost(_))
-        ));
+        assert!(matches!(q.succeed(&first, &ProgressUpdate::default()).await, Err(QueueError::LeaseLost(_))));
         // Backoff: not claimable at once, claimable later.
         clock.advance(10_000);
-        let second = q
-            .claim("w2", Duration::from_secs(30))
-            .await
-            .expect("claim")
-            .expect("retry");
+        let second = q.claim("w2", Duration::from_secs(30)).await.expect("claim").expect("retry");
         assert_eq!(second.job.attempt, 2);
         clock.advance(31_000);
         q.rescue_expired().await.expect("rescue");
         let job = q.get("job-1").await.expect("get").expect("exists");
-        assert_eq!(
-            (job.state, job.finished_at.is_some()),
-            (JobState::Failed, true)
-        );
+        assert_eq!((job.state, job.finished_at.is_some()), (JobState::Failed, true));
     }
 
     #[tokio::test]
@@ -361,35 +314,16 @@ mod tests {
         let clock = ManualClock::at(1_000_000);
         let (q, _dir) = queue(&clock).await;
         q.enqueue(new_job(1)).await.expect("enqueue");
-        let lease = q
-            .claim("w", Duration::from_secs(30))
-            .await
-            .expect("claim")
-            .expect("job");
-        let update = ProgressUpdate {
-            stage: Some("thin".into()),
-            progress: 0.5,
-            stages: vec![],
-        };
+        let lease = q.claim("w", Duration::from_secs(30)).await.expect("claim").expect("job");
+        let update = ProgressUpdate { stage: Some("thin".into()), progress: 0.5, stages: vec![] };
         clock.advance(20_000);
-        assert!(
-            !q.heartbeat(&lease, &update, Duration::from_secs(30))
-                .await
-                .expect("beat")
-        );
+        assert!(!q.heartbeat(&lease, &update, Duration::from_secs(30)).await.expect("beat"));
         clock.advance(20_000);
-        assert_eq!(
-            q.rescue_expired().await.expect("rescue"),
-            0,
-            "the heartbeat kept the lease"
-        );
+        assert_eq!(q.rescue_expired().await.expect("rescue"), 0, "the heartbeat kept the lease");
         let job = q.get("job-1").await.expect("get").expect("exists");
         assert_eq!((job.stage.as_deref(), job.progress), (Some("thin"), 0.5));
         q.succeed(&lease, &update).await.expect("succeed");
-        assert_eq!(
-            q.get("job-1").await.expect("get").expect("exists").state,
-            JobState::Succeeded
-        );
+        assert_eq!(q.get("job-1").await.expect("get").expect("exists").state, JobState::Succeeded);
     }
 
     #[tokio::test]
@@ -398,30 +332,13 @@ mod tests {
         let (q, _dir) = queue(&clock).await;
         q.enqueue(new_job(1)).await.expect("enqueue");
         q.enqueue(new_job(2)).await.expect("enqueue");
-        let a = q
-            .claim("w", Duration::from_secs(30))
-            .await
-            .expect("claim")
-            .expect("job");
-        q.fail(&a, "the cloud has no points", false)
-            .await
-            .expect("fail");
+        let a = q.claim("w", Duration::from_secs(30)).await.expect("claim").expect("job");
+        q.fail(&a, "the cloud has no points", false).await.expect("fail");
         let job = q.get(&a.job.id).await.expect("get").expect("exists");
-        assert_eq!(
-            (job.state, job.error.as_deref()),
-            (JobState::Failed, Some("the cloud has no points"))
-        );
-        let b = q
-            .claim("w", Duration::from_secs(30))
-            .await
-            .expect("claim")
-            .expect("job");
+        assert_eq!((job.state, job.error.as_deref()), (JobState::Failed, Some("the cloud has no points")));
+        let b = q.claim("w", Duration::from_secs(30)).await.expect("claim").expect("job");
         q.release(&b).await.expect("release");
-        let again = q
-            .claim("w", Duration::from_secs(30))
-            .await
-            .expect("claim")
-            .expect("job");
+        let again = q.claim("w", Duration::from_secs(30)).await.expect("claim").expect("job");
         assert_eq!((again.job.id, again.job.attempt), (b.job.id, 1));
     }
 
@@ -432,28 +349,10 @@ mod tests {
         for n in 0..5 {
             q.enqueue(new_job(n)).await.expect("enqueue");
         }
-        let page = q
-            .list(&ListFilter {
-                limit: 2,
-                ..Default::default()
-            })
-            .await
-            .expect("list");
-        assert_eq!(
-            page.iter().map(|j| j.id.as_str()).collect::<Vec<_>>(),
-            ["job-4", "job-3"]
-        );
-        let next = q
-            .list(&ListFilter {
-                limit: 2,
-                before: Some("job-3".into()),
-                ..Default::default()
-            })
-            .await
-            .expect("list");
-        assert_eq!(
-            next.iter().map(|j| j.id.as_str()).collect::<Vec<_>>(),
-            ["job-2", "job-1"]
-        );
+        let page = q.list(&ListFilter { limit: 2, ..Default::default() }).await.expect("list");
+        assert_eq!(page.iter().map(|j| j.id.as_str()).collect::<Vec<_>>(), ["job-4", "job-3"]);
+        let next =
+            q.list(&ListFilter { limit: 2, before: Some("job-3".into()), ..Default::default() }).await.expect("list");
+        assert_eq!(next.iter().map(|j| j.id.as_str()).collect::<Vec<_>>(), ["job-2", "job-1"]);
     }
 }

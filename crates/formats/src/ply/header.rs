@@ -124,9 +124,8 @@ pub fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header, FormatError
     let mut comments = Vec::new();
     let mut offset = 0;
     let mut line_no = 0;
-    let bad = |line_no: usize, message: String| {
-        FormatError::invalid(Problem::new(message).at(format!("line {line_no}")))
-    };
+    let bad =
+        |line_no: usize, message: String| FormatError::invalid(Problem::new(message).at(format!("line {line_no}")));
     loop {
         let Some(len) = window[offset..].iter().position(|&b| b == b'\n') else {
             return Err(if bytes.len() > limits.max_header_bytes {
@@ -135,10 +134,7 @@ pub fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header, FormatError
                     limits.max_header_bytes
                 )))
             } else {
-                bad(
-                    line_no + 1,
-                    "PLY header ends before end_header (truncated file?)".into(),
-                )
+                bad(line_no + 1, "PLY header ends before end_header (truncated file?)".into())
             });
         };
         let raw = &window[offset..offset + len];
@@ -151,10 +147,7 @@ pub fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header, FormatError
         let keyword = words.next().unwrap_or("");
         if line_no == 1 {
             if line != "ply" {
-                return Err(bad(
-                    1,
-                    format!("expected `ply` as the first line, found {line:?}"),
-                ));
+                return Err(bad(1, format!("expected `ply` as the first line, found {line:?}")));
             }
             continue;
         }
@@ -170,19 +163,11 @@ pub fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header, FormatError
             "comment" | "obj_info" => comments.push(line[keyword.len()..].trim().to_string()),
             "element" => {
                 let (Some(name), Some(count)) = (words.next(), words.next()) else {
-                    return Err(bad(
-                        line_no,
-                        format!("expected `element NAME COUNT`, found {line:?}"),
-                    ));
+                    return Err(bad(line_no, format!("expected `element NAME COUNT`, found {line:?}")));
                 };
-                let count: u64 = count.parse().map_err(|_| {
-                    bad(line_no, format!("element count {count:?} is not a number"))
-                })?;
-                elements.push(Element {
-                    name: name.to_string(),
-                    count,
-                    properties: Vec::new(),
-                });
+                let count: u64 =
+                    count.parse().map_err(|_| bad(line_no, format!("element count {count:?} is not a number")))?;
+                elements.push(Element { name: name.to_string(), count, properties: Vec::new() });
             }
             "property" => {
                 let Some(element) = elements.last_mut() else {
@@ -190,26 +175,16 @@ pub fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header, FormatError
                 };
                 let parts: Vec<&str> = words.collect();
                 let ty = |name: &str| {
-                    ScalarType::parse(name)
-                        .ok_or_else(|| bad(line_no, format!("unknown PLY type {name:?}")))
+                    ScalarType::parse(name).ok_or_else(|| bad(line_no, format!("unknown PLY type {name:?}")))
                 };
                 let property = match parts.as_slice() {
                     ["list", count, item, name] => Property {
                         name: name.to_string(),
-                        kind: PropertyKind::List {
-                            count: ty(count)?,
-                            item: ty(item)?,
-                        },
+                        kind: PropertyKind::List { count: ty(count)?, item: ty(item)? },
                     },
-                    [t, name] => Property {
-                        name: name.to_string(),
-                        kind: PropertyKind::Scalar(ty(t)?),
-                    },
+                    [t, name] => Property { name: name.to_string(), kind: PropertyKind::Scalar(ty(t)?) },
                     _ => {
-                        return Err(bad(
-                            line_no,
-                            format!("expected `property TYPE NAME`, found {line:?}"),
-                        ));
+                        return Err(bad(line_no, format!("expected `property TYPE NAME`, found {line:?}")));
                     }
                 };
                 element.properties.push(property);
@@ -217,21 +192,12 @@ pub fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header, FormatError
             "end_header" => break,
             "" => {}
             other => {
-                return Err(bad(
-                    line_no,
-                    format!("unknown PLY header keyword {other:?}"),
-                ));
+                return Err(bad(line_no, format!("unknown PLY header keyword {other:?}")));
             }
         }
     }
-    let encoding =
-        encoding.ok_or_else(|| bad(line_no, "PLY header has no `format` line".into()))?;
-    Ok(Header {
-        encoding,
-        elements,
-        comments,
-        body_offset: offset,
-    })
+    let encoding = encoding.ok_or_else(|| bad(line_no, "PLY header has no `format` line".into()))?;
+    Ok(Header { encoding, elements, comments, body_offset: offset })
 }
 
 #[cfg(test)]
@@ -251,26 +217,14 @@ mod tests {
 
     #[test]
     fn errors_name_the_line() {
-        let err = parse_header(
-            b"ply\nformat ascii 1.0\nelement vertex many\nend_header\n",
-            &Limits::default(),
-        )
-        .unwrap_err();
-        assert!(
-            err.to_string().contains("line 3") && err.to_string().contains("many"),
-            "{err}"
-        );
-        let err = parse_header(
-            b"ply\nformat ascii 1.0\nproperty float x\n",
-            &Limits::default(),
-        )
-        .unwrap_err();
+        let err = parse_header(b"ply\nformat ascii 1.0\nelement vertex many\nend_header\n", &Limits::default())
+            .expect_err("must be refused");
+        assert!(err.to_string().contains("line 3") && err.to_string().contains("many"), "{err}");
+        let err = parse_header(b"ply\nformat ascii 1.0\nproperty float x\n", &Limits::default())
+            .expect_err("must be refused");
         assert!(err.to_string().contains("before any element"), "{err}");
-        let err = parse_header(
-            b"ply\nformat ascii 1.0\nelement vertex 1\n",
-            &Limits::default(),
-        )
-        .unwrap_err();
+        let err = parse_header(b"ply\nformat ascii 1.0\nelement vertex 1\n", &Limits::default())
+            .expect_err("must be refused");
         assert!(err.to_string().contains("truncated"), "{err}");
     }
 
@@ -280,13 +234,7 @@ mod tests {
         while text.len() < 100_000 {
             text.extend_from_slice(b"comment padding padding padding\n");
         }
-        let limits = Limits {
-            max_header_bytes: 4096,
-            ..Limits::default()
-        };
-        assert!(matches!(
-            parse_header(&text, &limits),
-            Err(FormatError::TooLarge(_))
-        ));
+        let limits = Limits { max_header_bytes: 4096, ..Limits::default() };
+        assert!(matches!(parse_header(&text, &limits), Err(FormatError::TooLarge(_))));
     }
 }

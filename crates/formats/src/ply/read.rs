@@ -25,13 +25,10 @@ struct VertexRoles {
 impl VertexRoles {
     fn of(element: &Element) -> Result<Self, FormatError> {
         let find = |names: &[&str]| names.iter().find_map(|n| element.property(n));
-        let triple = |names: [&[&str]; 3]| -> Option<[usize; 3]> {
-            Some([find(names[0])?, find(names[1])?, find(names[2])?])
-        };
+        let triple =
+            |names: [&[&str]; 3]| -> Option<[usize; 3]> { Some([find(names[0])?, find(names[1])?, find(names[2])?]) };
         let xyz = triple([&["x"], &["y"], &["z"]]).ok_or_else(|| {
-            FormatError::invalid(
-                Problem::new("vertex element lacks one of the properties x, y, z").at("header"),
-            )
+            FormatError::invalid(Problem::new("vertex element lacks one of the properties x, y, z").at("header"))
         })?;
         for &i in &xyz {
             if matches!(element.properties[i].kind, PropertyKind::List { .. }) {
@@ -48,31 +45,14 @@ impl VertexRoles {
             PropertyKind::Scalar(t) => Some(t),
             PropertyKind::List { .. } => None,
         };
-        let color = triple([
-            &["red", "r", "diffuse_red"],
-            &["green", "g", "diffuse_green"],
-            &["blue", "b", "diffuse_blue"],
-        ])
-        .and_then(|c| Some((c, scalar(c[0])?)));
-        let intensity = find(&[
-            "intensity",
-            "scalar_intensity",
-            "scalar_Intensity",
-            "reflectance",
-        ])
-        .filter(|&i| scalar(i).is_some());
-        let normal = triple([
-            &["nx", "normal_x"],
-            &["ny", "normal_y"],
-            &["nz", "normal_z"],
-        ])
-        .filter(|n| n.iter().all(|&i| scalar(i).is_some()));
-        Ok(VertexRoles {
-            xyz,
-            color,
-            intensity,
-            normal,
-        })
+        let color =
+            triple([&["red", "r", "diffuse_red"], &["green", "g", "diffuse_green"], &["blue", "b", "diffuse_blue"]])
+                .and_then(|c| Some((c, scalar(c[0])?)));
+        let intensity = find(&["intensity", "scalar_intensity", "scalar_Intensity", "reflectance"])
+            .filter(|&i| scalar(i).is_some());
+        let normal = triple([&["nx", "normal_x"], &["ny", "normal_y"], &["nz", "normal_z"]])
+            .filter(|n| n.iter().all(|&i| scalar(i).is_some()));
+        Ok(VertexRoles { xyz, color, intensity, normal })
     }
 }
 
@@ -122,12 +102,8 @@ fn color_byte(v: f64, ty: ScalarType) -> u8 {
 /// Reads a whole PLY file held in memory.
 pub fn read_ply(bytes: &[u8], limits: &Limits) -> Result<PlyData, FormatError> {
     let header = parse_header(bytes, limits)?;
-    let mut body = Body {
-        bytes,
-        pos: header.body_offset,
-        encoding: header.encoding,
-        line: header_lines(&header, bytes),
-    };
+    let mut body =
+        Body { bytes, pos: header.body_offset, encoding: header.encoding, line: header_lines(&header, bytes) };
     let mut columns = None;
     let mut faces = Vec::new();
     for element in &header.elements {
@@ -153,27 +129,17 @@ pub fn read_ply(bytes: &[u8], limits: &Limits) -> Result<PlyData, FormatError> {
             _ => body.skip(element)?,
         }
     }
-    let cols = columns.ok_or_else(|| {
-        FormatError::invalid(Problem::new("PLY file has no vertex element").at("header"))
-    })?;
-    let mut cloud = PointCloud {
-        positions: cols.positions,
-        colors: cols.colors,
-        intensity: cols.intensity,
-        normals: cols.normals,
-    };
+    let cols =
+        columns.ok_or_else(|| FormatError::invalid(Problem::new("PLY file has no vertex element").at("header")))?;
+    let mut cloud =
+        PointCloud { positions: cols.positions, colors: cols.colors, intensity: cols.intensity, normals: cols.normals };
     let vertex_count = cloud.len();
-    if let Some(face) = faces
-        .iter()
-        .find(|f| f.iter().any(|&i| i as usize >= vertex_count))
-    {
+    if let Some(face) = faces.iter().find(|f| f.iter().any(|&i| i as usize >= vertex_count)) {
         return Err(FormatError::invalid(Problem::new(format!(
             "face {face:?} indexes past the {vertex_count} vertices"
         ))));
     }
-    let finite: Vec<usize> = (0..vertex_count)
-        .filter(|&i| cloud.positions[i].iter().all(|c| c.is_finite()))
-        .collect();
+    let finite: Vec<usize> = (0..vertex_count).filter(|&i| cloud.positions[i].iter().all(|c| c.is_finite())).collect();
     let dropped_non_finite = vertex_count - finite.len();
     if dropped_non_finite > 0 {
         if !faces.is_empty() {
@@ -183,19 +149,11 @@ pub fn read_ply(bytes: &[u8], limits: &Limits) -> Result<PlyData, FormatError> {
         }
         cloud = cloud.select(&finite);
     }
-    Ok(PlyData {
-        header,
-        cloud,
-        faces,
-        dropped_non_finite,
-    })
+    Ok(PlyData { header, cloud, faces, dropped_non_finite })
 }
 
 fn header_lines(header: &Header, bytes: &[u8]) -> usize {
-    bytes[..header.body_offset]
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count()
+    bytes[..header.body_offset].iter().filter(|&&b| b == b'\n').count()
 }
 
 /// A cursor over the body, in either encoding.
@@ -256,10 +214,10 @@ impl Body<'_> {
         cols: &mut VertexColumns,
     ) -> Result<(), FormatError> {
         let mut values = vec![0.0; element.properties.len()];
-        if self.encoding != Encoding::Ascii {
-            if let Some(stride) = element.fixed_stride() {
-                return self.read_fixed_stride_vertices(element, stride, roles, cols);
-            }
+        if self.encoding != Encoding::Ascii
+            && let Some(stride) = element.fixed_stride()
+        {
+            return self.read_fixed_stride_vertices(element, stride, roles, cols);
         }
         for item in 0..element.count {
             self.read_item(element, item, |i, v| {
@@ -304,12 +262,7 @@ impl Body<'_> {
         Ok(())
     }
 
-    fn read_faces(
-        &mut self,
-        element: &Element,
-        list: usize,
-        faces: &mut Vec<[u32; 3]>,
-    ) -> Result<(), FormatError> {
+    fn read_faces(&mut self, element: &Element, list: usize, faces: &mut Vec<[u32; 3]>) -> Result<(), FormatError> {
         let mut polygon: Vec<u32> = Vec::with_capacity(8);
         for item in 0..element.count {
             polygon.clear();
@@ -335,15 +288,15 @@ impl Body<'_> {
     }
 
     fn skip(&mut self, element: &Element) -> Result<(), FormatError> {
-        if self.encoding != Encoding::Ascii {
-            if let Some(stride) = element.fixed_stride() {
-                let total = (element.count as usize).saturating_mul(stride);
-                if total > self.remaining() {
-                    return Err(self.truncated(element, (self.remaining() / stride.max(1)) as u64));
-                }
-                self.pos += total;
-                return Ok(());
+        if self.encoding != Encoding::Ascii
+            && let Some(stride) = element.fixed_stride()
+        {
+            let total = (element.count as usize).saturating_mul(stride);
+            if total > self.remaining() {
+                return Err(self.truncated(element, (self.remaining() / stride.max(1)) as u64));
             }
+            self.pos += total;
+            return Ok(());
         }
         for item in 0..element.count {
             self.read_item(element, item, |_, _| {})?;
@@ -353,12 +306,7 @@ impl Body<'_> {
 
     /// Decodes one item, handing each scalar property's value to `sink(property_index, value)`;
     /// list values are consumed and ignored.
-    fn read_item(
-        &mut self,
-        element: &Element,
-        item: u64,
-        mut sink: impl FnMut(usize, f64),
-    ) -> Result<(), FormatError> {
+    fn read_item(&mut self, element: &Element, item: u64, mut sink: impl FnMut(usize, f64)) -> Result<(), FormatError> {
         self.walk_item(element, item, |i, is_list, v| {
             if !is_list {
                 sink(i, v)
@@ -400,11 +348,8 @@ impl Body<'_> {
                 let mut next = |what: &str| -> Result<f64, FormatError> {
                     let token = tokens.next().ok_or_else(|| {
                         FormatError::invalid(
-                            Problem::new(format!(
-                                "{} item {item} is missing its {what}",
-                                element.name
-                            ))
-                            .at(format!("line {line_no}")),
+                            Problem::new(format!("{} item {item} is missing its {what}", element.name))
+                                .at(format!("line {line_no}")),
                         )
                     })?;
                     token.parse::<f64>().map_err(|_| {
@@ -421,12 +366,7 @@ impl Body<'_> {
                     match p.kind {
                         PropertyKind::Scalar(_) => sink(i, false, next(&p.name)?),
                         PropertyKind::List { .. } => {
-                            let n = list_len(
-                                next(&p.name)?,
-                                element,
-                                item,
-                                &format!("line {line_no}"),
-                            )?;
+                            let n = list_len(next(&p.name)?, element, item, &format!("line {line_no}"))?;
                             for _ in 0..n {
                                 sink(i, true, next(&p.name)?);
                             }
@@ -439,27 +379,18 @@ impl Body<'_> {
                 for (i, p) in element.properties.iter().enumerate() {
                     match p.kind {
                         PropertyKind::Scalar(t) => {
-                            let v = self
-                                .take(t, big)
-                                .ok_or_else(|| self.truncated(element, item))?;
+                            let v = self.take(t, big).ok_or_else(|| self.truncated(element, item))?;
                             sink(i, false, v);
                         }
-                        PropertyKind::List {
-                            count,
-                            item: item_type,
-                        } => {
+                        PropertyKind::List { count, item: item_type } => {
                             let at = format!("byte {}", self.pos);
-                            let raw = self
-                                .take(count, big)
-                                .ok_or_else(|| self.truncated(element, item))?;
+                            let raw = self.take(count, big).ok_or_else(|| self.truncated(element, item))?;
                             let n = list_len(raw, element, item, &at)?;
                             if n * item_type.size() > self.remaining() {
                                 return Err(self.truncated(element, item));
                             }
                             for _ in 0..n {
-                                let v = self
-                                    .take(item_type, big)
-                                    .ok_or_else(|| self.truncated(element, item))?;
+                                let v = self.take(item_type, big).ok_or_else(|| self.truncated(element, item))?;
                                 sink(i, true, v);
                             }
                         }
@@ -502,11 +433,7 @@ impl Body<'_> {
 fn list_len(raw: f64, element: &Element, item: u64, at: &str) -> Result<usize, FormatError> {
     if raw < 0.0 || raw.fract() != 0.0 || raw > 1e6 {
         return Err(FormatError::invalid(
-            Problem::new(format!(
-                "{} item {item} has list length {raw}",
-                element.name
-            ))
-            .at(at.to_string()),
+            Problem::new(format!("{} item {item} has list length {raw}", element.name)).at(at.to_string()),
         ));
     }
     Ok(raw as usize)
@@ -518,11 +445,7 @@ fn decode(bytes: &[u8], t: ScalarType, big: bool) -> f64 {
         ($ty:ty, $n:expr) => {{
             let mut a = [0u8; $n];
             a.copy_from_slice(&bytes[..$n]);
-            (if big {
-                <$ty>::from_be_bytes(a)
-            } else {
-                <$ty>::from_le_bytes(a)
-            }) as f64
+            (if big { <$ty>::from_be_bytes(a) } else { <$ty>::from_le_bytes(a) }) as f64
         }};
     }
     match t {

@@ -4,11 +4,7 @@ use std::io::{self, Write};
 /// Writes a cloud as binary little-endian PLY: `double x y z`, then whichever of `uchar red green
 /// blue`, `float intensity`, `float nx ny nz` the cloud carries.
 pub fn write_cloud(cloud: &PointCloud, out: &mut impl Write) -> io::Result<()> {
-    write!(
-        out,
-        "ply\nformat binary_little_endian 1.0\ncomment scanforge\nelement vertex {}\n",
-        cloud.len()
-    )?;
+    write!(out, "ply\nformat binary_little_endian 1.0\ncomment scanforge\nelement vertex {}\n", cloud.len())?;
     out.write_all(b"property double x\nproperty double y\nproperty double z\n")?;
     if cloud.colors.is_some() {
         out.write_all(b"property uchar red\nproperty uchar green\nproperty uchar blue\n")?;
@@ -25,25 +21,13 @@ pub fn write_cloud(cloud: &PointCloud, out: &mut impl Write) -> io::Result<()> {
 
 /// Writes a mesh as binary little-endian PLY with `uchar red green blue` per vertex when coloured.
 pub fn write_mesh(mesh: &Mesh, out: &mut impl Write) -> io::Result<()> {
-    let cloud = PointCloud {
-        positions: mesh.vertices.clone(),
-        colors: mesh.colors.clone(),
-        ..Default::default()
-    };
-    write!(
-        out,
-        "ply\nformat binary_little_endian 1.0\ncomment scanforge\nelement vertex {}\n",
-        cloud.len()
-    )?;
+    let cloud = PointCloud { positions: mesh.vertices.clone(), colors: mesh.colors.clone(), ..Default::default() };
+    write!(out, "ply\nformat binary_little_endian 1.0\ncomment scanforge\nelement vertex {}\n", cloud.len())?;
     out.write_all(b"property double x\nproperty double y\nproperty double z\n")?;
     if cloud.colors.is_some() {
         out.write_all(b"property uchar red\nproperty uchar green\nproperty uchar blue\n")?;
     }
-    write!(
-        out,
-        "element face {}\nproperty list uchar uint vertex_indices\nend_header\n",
-        mesh.faces.len()
-    )?;
+    write!(out, "element face {}\nproperty list uchar uint vertex_indices\nend_header\n", mesh.faces.len())?;
     write_vertices(&cloud, out)?;
     let mut buf = Vec::with_capacity(13 * mesh.faces.len());
     for face in &mesh.faces {
@@ -115,10 +99,7 @@ mod tests {
         let mut bytes = Vec::new();
         write_mesh(&mesh, &mut bytes).expect("write");
         let back = read_ply(&bytes, &Limits::default()).expect("read");
-        assert_eq!(
-            (back.cloud.positions, back.faces, back.cloud.colors),
-            (mesh.vertices, mesh.faces, mesh.colors)
-        );
+        assert_eq!((back.cloud.positions, back.faces, back.cloud.colors), (mesh.vertices, mesh.faces, mesh.colors));
     }
 
     #[test]
@@ -141,10 +122,7 @@ mod tests {
         bytes.push(1);
         bytes.extend_from_slice(&7i32.to_be_bytes());
         let data = read_ply(&bytes, &Limits::default()).expect("read");
-        assert_eq!(
-            data.cloud.positions,
-            vec![[1.0, 2.0, 3.0], [-1.0, -2.0, -3.0]]
-        );
+        assert_eq!(data.cloud.positions, vec![[1.0, 2.0, 3.0], [-1.0, -2.0, -3.0]]);
         assert_eq!(data.cloud.colors, Some(vec![[10, 20, 30]; 2]));
     }
 
@@ -160,31 +138,25 @@ mod tests {
         let mut bytes = Vec::new();
         write_cloud(&sample_cloud(), &mut bytes).expect("write");
         let cut = &bytes[..bytes.len() - 5];
-        let err = read_ply(cut, &Limits::default()).unwrap_err();
-        assert!(
-            err.to_string().contains("truncated") && err.to_string().contains("byte"),
-            "{err}"
-        );
+        let err = read_ply(cut, &Limits::default()).expect_err("must be refused");
+        assert!(err.to_string().contains("truncated") && err.to_string().contains("byte"), "{err}");
 
         let liar = b"ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n\0\0\0\0";
-        let err = read_ply(liar, &Limits::default()).unwrap_err();
+        let err = read_ply(liar, &Limits::default()).expect_err("must be refused");
         assert!(matches!(err, FormatError::TooLarge(_)), "{err}");
         let liar = b"ply\nformat binary_little_endian 1.0\nelement vertex 1000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n\0\0\0\0";
-        let err = read_ply(liar, &Limits::default()).unwrap_err();
+        let err = read_ply(liar, &Limits::default()).expect_err("must be refused");
         assert!(err.to_string().contains("only 4 bytes follow"), "{err}");
 
         let text = b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 zwei 1\n";
-        let err = read_ply(text, &Limits::default()).unwrap_err();
-        assert!(
-            err.to_string().contains("line 9") && err.to_string().contains("zwei"),
-            "{err}"
-        );
+        let err = read_ply(text, &Limits::default()).expect_err("must be refused");
+        assert!(err.to_string().contains("line 9") && err.to_string().contains("zwei"), "{err}");
     }
 
     #[test]
     fn face_indices_past_the_vertices_are_refused() {
         let text = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 9\n";
-        let err = read_ply(text, &Limits::default()).unwrap_err();
+        let err = read_ply(text, &Limits::default()).expect_err("must be refused");
         assert!(err.to_string().contains("indexes past"), "{err}");
     }
 }

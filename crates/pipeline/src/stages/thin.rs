@@ -10,9 +10,9 @@ use std::collections::HashMap;
 
 pub const NAME: &str = "thin";
 /// Derived voxel edge: this fraction of the survey's bounding-box diagonal …
-const DERIVED_FRACTION_OF_DIAGONAL: f64 = 1.0 / 1000.0;
+const DERIVED_FRACTION_OF_DIAGONAL: f64 = 1.0 / 400.0;
 /// … clamped to this range, in metres.
-const DERIVED_RANGE_M: (f64, f64) = (1e-4, 0.05);
+const DERIVED_RANGE_M: (f64, f64) = (1e-4, 0.02);
 
 /// Voxel thinning options.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
@@ -20,40 +20,31 @@ const DERIVED_RANGE_M: (f64, f64) = (1e-4, 0.05);
 pub struct Params {
     /// Run the stage at all.
     pub enabled: bool,
-    /// Voxel edge in metres; when absent, derived from the survey's extent (diagonal / 1000,
-    /// clamped to 0.1 mm – 5 cm) and stored resolved in the job's metrics.
+    /// Voxel edge in metres; when absent, derived from the survey's extent (diagonal / 400,
+    /// clamped to 0.1 mm – 2 cm) and stored resolved in the job's metrics.
     pub voxel_size_m: Option<f64>,
 }
 
 impl Default for Params {
     fn default() -> Self {
-        Params {
-            enabled: true,
-            voxel_size_m: None,
-        }
+        Params { enabled: true, voxel_size_m: None }
     }
 }
 
 impl Params {
     pub fn validate(&self) -> Result<(), PipelineError> {
         match self.voxel_size_m {
-            Some(v) if !(v.is_finite() && v > 0.0 && v <= 100.0) => {
-                Err(PipelineError::InvalidConfig(format!(
-                    "thin.voxel_size_m is {v}; expected a number of metres in (0, 100]"
-                )))
-            }
+            Some(v) if !(v.is_finite() && v > 0.0 && v <= 100.0) => Err(PipelineError::InvalidConfig(format!(
+                "thin.voxel_size_m is {v}; expected a number of metres in (0, 100]"
+            ))),
             _ => Ok(()),
         }
     }
 
     /// The parameters with the voxel size fixed, derived from `bounds` when not given.
     pub fn resolved(&self, bounds: &Aabb) -> Params {
-        let derived = (bounds.diagonal() * DERIVED_FRACTION_OF_DIAGONAL)
-            .clamp(DERIVED_RANGE_M.0, DERIVED_RANGE_M.1);
-        Params {
-            enabled: self.enabled,
-            voxel_size_m: Some(self.voxel_size_m.unwrap_or(derived)),
-        }
+        let derived = (bounds.diagonal() * DERIVED_FRACTION_OF_DIAGONAL).clamp(DERIVED_RANGE_M.0, DERIVED_RANGE_M.1);
+        Params { enabled: self.enabled, voxel_size_m: Some(self.voxel_size_m.unwrap_or(derived)) }
     }
 }
 
@@ -65,9 +56,8 @@ pub fn run(
     report: &mut StageReport,
 ) -> Result<Vec<PointCloud>, PipelineError> {
     report.points_in = clouds.iter().map(PointCloud::len).sum();
-    let voxel = params
-        .voxel_size_m
-        .ok_or_else(|| PipelineError::InvalidConfig("thin.voxel_size_m was not resolved".into()))?;
+    let voxel =
+        params.voxel_size_m.ok_or_else(|| PipelineError::InvalidConfig("thin.voxel_size_m was not resolved".into()))?;
     report.set("voxel_size_m", voxel);
     let out = if params.enabled {
         let done = std::sync::atomic::AtomicUsize::new(0);
@@ -76,10 +66,7 @@ pub fn run(
             .par_iter()
             .map(|c| {
                 let thinned = voxel_centroids(c, voxel, progress);
-                progress.fraction(
-                    (done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1) as f64
-                        / total as f64,
-                );
+                progress.fraction((done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1) as f64 / total as f64);
                 thinned
             })
             .collect::<Option<Vec<_>>>()
@@ -103,18 +90,12 @@ struct Cell {
 
 /// One point per occupied voxel, at the centroid, in order of each voxel's first point (so the
 /// output is deterministic). `None` when cancelled.
-pub fn voxel_centroids(
-    cloud: &PointCloud,
-    voxel: f64,
-    progress: &dyn Progress,
-) -> Option<PointCloud> {
+pub fn voxel_centroids(cloud: &PointCloud, voxel: f64, progress: &dyn Progress) -> Option<PointCloud> {
     let Some(bounds) = cloud.bounds() else {
         return Some(PointCloud::default());
     };
     let inv = 1.0 / voxel;
-    let key = |p: &[f64; 3]| -> [i64; 3] {
-        std::array::from_fn(|a| ((p[a] - bounds.min[a]) * inv).floor() as i64)
-    };
+    let key = |p: &[f64; 3]| -> [i64; 3] { std::array::from_fn(|a| ((p[a] - bounds.min[a]) * inv).floor() as i64) };
     let mut index: HashMap<[i64; 3], u32> = HashMap::with_capacity(cloud.len() / 2);
     let mut cells: Vec<Cell> = Vec::new();
     for (i, p) in cloud.positions.iter().enumerate() {
@@ -147,23 +128,16 @@ pub fn voxel_centroids(
     let n = |c: &Cell| c.count as f64;
     Some(PointCloud {
         positions: cells.iter().map(|c| c.position.map(|v| v / n(c))).collect(),
-        colors: cloud.colors.as_ref().map(|_| {
-            cells
-                .iter()
-                .map(|c| c.color.map(|v| (v as f64 / n(c)).round() as u8))
-                .collect()
-        }),
-        intensity: cloud
-            .intensity
+        colors: cloud
+            .colors
             .as_ref()
-            .map(|_| cells.iter().map(|c| (c.intensity / n(c)) as f32).collect()),
+            .map(|_| cells.iter().map(|c| c.color.map(|v| (v as f64 / n(c)).round() as u8)).collect()),
+        intensity: cloud.intensity.as_ref().map(|_| cells.iter().map(|c| (c.intensity / n(c)) as f32).collect()),
         normals: cloud.normals.as_ref().map(|_| {
             cells
                 .iter()
                 .map(|c| {
-                    let len = (c.normal.iter().map(|v| v * v).sum::<f32>())
-                        .sqrt()
-                        .max(f32::MIN_POSITIVE);
+                    let len = (c.normal.iter().map(|v| v * v).sum::<f32>()).sqrt().max(f32::MIN_POSITIVE);
                     c.normal.map(|v| v / len)
                 })
                 .collect()
@@ -178,20 +152,12 @@ mod tests {
 
     #[test]
     fn one_centroid_per_voxel_with_mean_attributes() {
-        let mut cloud = PointCloud::from_positions(vec![
-            [0.1, 0.1, 0.1],
-            [0.3, 0.3, 0.3],
-            [1.5, 0.2, 0.2],
-            [0.2, 0.2, 0.2],
-        ]);
+        let mut cloud =
+            PointCloud::from_positions(vec![[0.1, 0.1, 0.1], [0.3, 0.3, 0.3], [1.5, 0.2, 0.2], [0.2, 0.2, 0.2]]);
         cloud.colors = Some(vec![[0, 0, 0], [200, 100, 50], [9, 9, 9], [100, 50, 25]]);
         let out = voxel_centroids(&cloud, 1.0, &NoProgress).expect("not cancelled");
         assert_eq!(out.len(), 2);
-        assert!(
-            out.positions[0].iter().all(|v| (v - 0.2).abs() < 1e-12),
-            "{:?}",
-            out.positions[0]
-        );
+        assert!(out.positions[0].iter().all(|v| (v - 0.2).abs() < 1e-12), "{:?}", out.positions[0]);
         assert_eq!(out.colors.as_ref().expect("colours")[0], [100, 50, 25]);
         assert_eq!(out.positions[1], [1.5, 0.2, 0.2]);
     }
@@ -199,54 +165,28 @@ mod tests {
     #[test]
     fn a_dense_grid_thins_to_the_voxel_count() {
         // 40×40×1 points on a 1 mm grid, 4 mm voxels: exactly 10×10 cells.
-        let positions = (0..1600)
-            .map(|i| {
-                [
-                    (i % 40) as f64 * 1e-3 + 5e-4,
-                    (i / 40) as f64 * 1e-3 + 5e-4,
-                    0.0,
-                ]
-            })
-            .collect();
+        let positions =
+            (0..1600).map(|i| [(i % 40) as f64 * 1e-3 + 5e-4, (i / 40) as f64 * 1e-3 + 5e-4, 0.0]).collect();
         let cloud = PointCloud::from_positions(positions);
-        assert_eq!(
-            voxel_centroids(&cloud, 4e-3, &NoProgress)
-                .expect("ran")
-                .len(),
-            100
-        );
+        assert_eq!(voxel_centroids(&cloud, 4e-3, &NoProgress).expect("ran").len(), 100);
     }
 
     #[test]
     fn derived_voxel_size_follows_the_extent_and_is_clamped() {
-        let room = Aabb {
-            min: [0.0; 3],
-            max: [6.0, 8.0, 0.0],
-        };
-        assert!(
-            (Params::default().resolved(&room).voxel_size_m.expect("set") - 0.01).abs() < 1e-12
-        );
-        let huge = Aabb {
-            min: [0.0; 3],
-            max: [1e4, 0.0, 0.0],
-        };
-        assert_eq!(Params::default().resolved(&huge).voxel_size_m, Some(0.05));
-        let given = Params {
-            voxel_size_m: Some(0.2),
-            ..Params::default()
-        };
+        // The bunny (16 × 12 cm): half a millimetre, about its scan spacing.
+        let bunny = Aabb { min: [0.0; 3], max: [0.16, 0.12, 0.0] };
+        assert!((Params::default().resolved(&bunny).voxel_size_m.expect("set") - 0.0005).abs() < 1e-12);
+        // A 6 × 8 m room would get 2.5 cm: clamped to 2 cm.
+        let room = Aabb { min: [0.0; 3], max: [6.0, 8.0, 0.0] };
+        assert_eq!(Params::default().resolved(&room).voxel_size_m, Some(0.02));
+        let given = Params { voxel_size_m: Some(0.2), ..Params::default() };
         assert_eq!(given.resolved(&room).voxel_size_m, Some(0.2));
     }
 
     #[test]
     fn bad_sizes_are_refused_by_name() {
         for v in [0.0, -1.0, f64::NAN, 1e9] {
-            let err = Params {
-                voxel_size_m: Some(v),
-                ..Params::default()
-            }
-            .validate()
-            .unwrap_err();
+            let err = Params { voxel_size_m: Some(v), ..Params::default() }.validate().expect_err("must be refused");
             assert!(err.to_string().contains("thin.voxel_size_m"), "{err}");
         }
     }

@@ -14,10 +14,7 @@ pub fn run(
     report: &mut StageReport,
 ) -> Result<Vec<PointCloud>, PipelineError> {
     report.points_in = stations.iter().map(|s| s.cloud.len()).sum();
-    let clouds: Vec<PointCloud> = stations
-        .par_iter()
-        .map(|s| s.cloud.transformed(&s.pose))
-        .collect();
+    let clouds: Vec<PointCloud> = stations.par_iter().map(|s| s.cloud.transformed(&s.pose)).collect();
     if progress.cancelled() {
         return Err(PipelineError::Cancelled { stage: NAME });
     }

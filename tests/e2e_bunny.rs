@@ -1,0 +1,75 @@
+//! The first path end to end on real data: the ten Stanford bunny scans with their `bun.conf`
+//! poses, uploaded to the real server, fused, downloaded and checked against `bun_zipper.ply`.
+
+mod common;
+
+use common::*;
+use std::time::Duration;
+
+#[test]
+fn bunny_upload_fuses_onto_the_reference_and_matches_the_cli() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let archive = tmp.path().join("bunny.zip");
+    bunny_archive(&archive);
+    let server = Server::start(&tmp.path().join("data"), 1);
+
+    let (status, job) = upload(&server, &archive, None);
+    assert_eq!(status, 202, "{job}");
+    let id = job["id"].as_str().expect("id").to_string();
+    assert_eq!(job["state"], "queued");
+
+    let job = wait_for_job(&server, &id, Duration::from_secs(300));
+    assert_eq!(job["state"], "succeeded", "{job}");
+    assert_eq!(job["attempt"], 1);
+    assert_eq!(job["progress"], 1.0);
+    let names: Vec<&str> =
+        job["artifacts"].as_array().expect("artifacts").iter().filter_map(|a| a["name"].as_str()).collect();
+    assert_eq!(names, ["fused.ply", "metrics.json"]);
+
+    let fused_path = tmp.path().join("fused.ply");
+    let bytes = client()
+        .get(server.url(&format!("/api/v1/jobs/{id}/artifacts/fused.ply")))
+        .send()
+        .expect("download")
+        .bytes()
+        .expect("body");
+    std::fs::write(&fused_path, &bytes).expect("save");
+    let fused = ply_vertices(&fused_path);
+    let reference = ply_vertices(&data_dir().join("bunny/reconstruction/bun_zipper.ply"));
+    assert_eq!(reference.len(), 35_947);
+    let d = scanforge_geom::distances_to_points(&fused, &reference);
+    let summary = scanforge_geom::DistanceSummary::of(&d).expect("points");
+    let within_2mm = scanforge_geom::fraction_within(&d, 0.002);
+    eprintln!(
+        "bunny: {} fused points, median {:.3} mm, p95 {:.3} mm, {:.1} % within 2 mm",
+        fused.len(),
+        summary.median_m * 1e3,
+        summary.p95_m * 1e3,
+        within_2mm * 100.0
+    );
+    assert!(summary.median_m < 0.001, "median distance to the reference vertices {} m", summary.median_m);
+    assert!(within_2mm >= 0.90, "only {within_2mm} of the points within 2 mm");
+
+    // The metrics document agrees and carries the accuracy against the reference surface.
+    let metrics: serde_json::Value =
+        client().get(server.url(&format!("/api/v1/jobs/{id}/metrics"))).send().expect("metrics").json().expect("json");
+    assert_eq!(metrics["input"]["stations"], 10);
+    let input_points = metrics["input"]["points"].as_u64().expect("points");
+    assert!(input_points > 300_000, "{input_points}");
+    assert_eq!(metrics["stages"].as_array().expect("stages").last().expect("write")["points_out"], fused.len());
+    assert!(metrics["ground_truth"]["median_distance_m"].as_f64().expect("median") < 0.001);
+
+    // The same archive through `scanforge run` gives the same cloud size.
+    let out = tmp.path().join("cli");
+    let run = std::process::Command::new(BIN)
+        .arg("run")
+        .arg(&archive)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("scanforge run");
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(String::from_utf8_lossy(&run.stdout).contains("from 10 stations"));
+    assert_eq!(ply_vertices(&out.join("fused.ply")).len(), fused.len());
+    server.stop();
+}
