@@ -48,6 +48,18 @@ impl SqliteQueue {
     }
 }
 
+/// `UPDATE jobs SET <assignments>` that also drops the lease, applied only while the caller still
+/// holds it. `assignments` uses parameters `?1..?n`; the job id and the lease token are `?n+1`
+/// and `?n+2` (sqlx numbers a bare `?` on its own, so every parameter is numbered).
+fn fenced_update(assignments: &str, n: usize) -> String {
+    format!(
+        "UPDATE jobs SET {assignments}, lease_owner = NULL, lease_token = NULL, lease_expires_at = NULL
+         WHERE id = ?{} AND lease_token = ?{} AND state = 'running'",
+        n + 1,
+        n + 2
+    )
+}
+
 const COLUMNS: &str = "id, tenant, state, attempt, max_attempts, stage, progress, stages, error, config, input_name, input_bytes, cancel_requested, created_at, started_at, finished_at";
 
 fn job_from_row(row: &SqliteRow) -> Result<Job, QueueError> {
@@ -168,59 +180,47 @@ impl JobQueue for SqliteQueue {
     }
 
     async fn succeed(&self, lease: &Lease, update: &ProgressUpdate) -> Result<(), QueueError> {
-        let q = sqlx::query(
-            "UPDATE jobs SET state = 'succeeded', progress = 1, stage = ?1, stages = ?2, finished_at = ?3,
-                    lease_owner = NULL, lease_token = NULL, lease_expires_at = NULL, error = NULL
-             WHERE id = ?4 AND lease_token = ?5 AND state = 'running'",
-        )
-        .bind(&update.stage)
-        .bind(stages_json(update))
-        .bind(self.clock.now_ms())
-        .bind(&lease.job.id)
-        .bind(&lease.token);
+        let sql = fenced_update(
+            "state = 'succeeded', progress = 1, stage = ?1, stages = ?2, finished_at = ?3, error = NULL",
+            3,
+        );
+        let q = sqlx::query(&sql)
+            .bind(&update.stage)
+            .bind(stages_json(update))
+            .bind(self.clock.now_ms())
+            .bind(&lease.job.id)
+            .bind(&lease.token);
         self.fenced(q, lease).await
     }
 
     async fn fail(&self, lease: &Lease, error: &str, retryable: bool) -> Result<(), QueueError> {
         let now = self.clock.now_ms();
         let retry = retryable && lease.job.attempt < lease.job.max_attempts;
-        let q = sqlx::query(
-            "UPDATE jobs SET state = CASE WHEN ?1 THEN 'retrying' ELSE 'failed' END,
-                    run_after = ?2, finished_at = CASE WHEN ?1 THEN NULL ELSE ?3 END, error = ?4,
-                    errors = json_insert(errors, '$[#]', json_object('attempt', attempt, 'error', ?4, 'at', ?3)),
-                    lease_owner = NULL, lease_token = NULL, lease_expires_at = NULL
-             WHERE id = ?5 AND lease_token = ?6 AND state = 'running'",
-        )
-        .bind(retry)
-        .bind(now + self.backoff_ms(lease.job.attempt))
-        .bind(now)
-        .bind(error)
-        .bind(&lease.job.id)
-        .bind(&lease.token);
+        let sql = fenced_update(
+            "state = CASE WHEN ?1 THEN 'retrying' ELSE 'failed' END,
+             run_after = ?2, finished_at = CASE WHEN ?1 THEN NULL ELSE ?3 END, error = ?4,
+             errors = json_insert(errors, '$[#]', json_object('attempt', attempt, 'error', ?4, 'at', ?3))",
+            4,
+        );
+        let q = sqlx::query(&sql)
+            .bind(retry)
+            .bind(now + self.backoff_ms(lease.job.attempt))
+            .bind(now)
+            .bind(error)
+            .bind(&lease.job.id)
+            .bind(&lease.token);
         self.fenced(q, lease).await
     }
 
     async fn cancelled(&self, lease: &Lease) -> Result<(), QueueError> {
-        let q = sqlx::query(
-            "UPDATE jobs SET state = 'cancelled', finished_at = ?1, error = 'cancelled by request',
-                    lease_owner = NULL, lease_token = NULL, lease_expires_at = NULL
-             WHERE id = ?2 AND lease_token = ?3 AND state = 'running'",
-        )
-        .bind(self.clock.now_ms())
-        .bind(&lease.job.id)
-        .bind(&lease.token);
+        let sql = fenced_update("state = 'cancelled', finished_at = ?1, error = 'cancelled by request'", 1);
+        let q = sqlx::query(&sql).bind(self.clock.now_ms()).bind(&lease.job.id).bind(&lease.token);
         self.fenced(q, lease).await
     }
 
     async fn release(&self, lease: &Lease) -> Result<(), QueueError> {
-        let q = sqlx::query(
-            "UPDATE jobs SET state = 'retrying', attempt = attempt - 1, run_after = ?1,
-                    lease_owner = NULL, lease_token = NULL, lease_expires_at = NULL
-             WHERE id = ?2 AND lease_token = ?3 AND state = 'running'",
-        )
-        .bind(self.clock.now_ms())
-        .bind(&lease.job.id)
-        .bind(&lease.token);
+        let sql = fenced_update("state = 'retrying', attempt = attempt - 1, run_after = ?1", 1);
+        let q = sqlx::query(&sql).bind(self.clock.now_ms()).bind(&lease.job.id).bind(&lease.token);
         self.fenced(q, lease).await
     }
 
