@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::time::Duration;
 
 #[derive(Parser)]
 #[command(name = "scanforge", version, about = "LiDAR scan archives in; fused clouds, meshes and metrics out")]
@@ -29,9 +30,48 @@ enum Command {
         /// Queue the built-in two-station sample when there are no jobs yet.
         #[arg(long)]
         sample: bool,
+        /// `required`: every request needs a bearer token; `off`: no tokens (loopback only);
+        /// `auto`: off on loopback, required elsewhere.
+        #[arg(long, value_enum, default_value_t = Auth::Auto)]
+        auth: Auth,
         /// Largest upload accepted, in bytes.
         #[arg(long, default_value_t = 8 << 30)]
         max_upload_bytes: u64,
+        /// Refuse uploads (507) when the data directory's disk would keep less free than this.
+        #[arg(long, default_value_t = 1 << 30)]
+        min_free_bytes: u64,
+        /// Attempts per job before it fails for good (machine errors only; data errors fail at once).
+        #[arg(long, default_value_t = 3)]
+        max_attempts: u32,
+        /// Finished jobs and their files are deleted this long after they ended.
+        #[arg(long, default_value = "30days", value_parser = humantime::parse_duration)]
+        retention: Duration,
+        /// Resumable uploads not touched for this long are deleted.
+        #[arg(long, default_value = "24h", value_parser = humantime::parse_duration)]
+        upload_expiry: Duration,
+        #[command(flatten)]
+        run: WorkerArgs,
+        #[command(flatten)]
+        hooks: WebhookArgs,
+    },
+    /// Run workers only, sharing a data directory (and its database) with a server.
+    Worker {
+        #[arg(long, default_value = "./data")]
+        data_dir: PathBuf,
+        /// Jobs run at once in this process.
+        #[arg(long, default_value_t = 1)]
+        workers: usize,
+        #[command(flatten)]
+        run: WorkerArgs,
+        #[command(flatten)]
+        hooks: WebhookArgs,
+    },
+    /// Manage API tokens.
+    Token {
+        #[command(subcommand)]
+        action: TokenAction,
+        #[arg(long, default_value = "./data", global = true)]
+        data_dir: PathBuf,
     },
     /// Run the pipeline on an archive and write the artifacts to a directory.
     Run {
@@ -58,6 +98,62 @@ enum Command {
     },
 }
 
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Auth {
+    Auto,
+    Required,
+    Off,
+}
+
+#[derive(clap::Args)]
+struct WorkerArgs {
+    /// On shutdown, how long a running job may go on before it is cancelled and released.
+    #[arg(long, default_value = "10s", value_parser = humantime::parse_duration)]
+    shutdown_grace: Duration,
+    /// Threads each job may use (its own rayon pool).
+    #[arg(long, default_value_t = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2))]
+    threads_per_job: usize,
+}
+
+#[derive(clap::Args)]
+struct WebhookArgs {
+    /// Key of the `X-Scanforge-Signature` HMAC on webhook deliveries.
+    #[arg(long, env = "SCANFORGE_WEBHOOK_SECRET", hide_env_values = true)]
+    webhook_secret: Option<String>,
+    /// A webhook called for every job, besides each job's own `webhook_url`.
+    #[arg(long)]
+    webhook_url: Option<String>,
+    /// Allow webhook targets on private and link-local addresses (loopback is always allowed).
+    #[arg(long)]
+    allow_private_webhooks: bool,
+}
+
+impl WebhookArgs {
+    fn config(self) -> scanforge_worker::webhook::WebhookConfig {
+        scanforge_worker::webhook::WebhookConfig {
+            secret: self.webhook_secret,
+            server_url: self.webhook_url,
+            allow_private: self.allow_private_webhooks,
+            ..Default::default()
+        }
+    }
+}
+
+#[derive(Subcommand)]
+enum TokenAction {
+    /// Create a token for a tenant; the token is printed alone on the last line (shown once).
+    Create {
+        #[arg(long)]
+        tenant: String,
+        #[arg(long, default_value = "")]
+        name: String,
+    },
+    /// List tokens (ids, tenants, names; never the secrets).
+    List,
+    /// Revoke a token by id.
+    Revoke { id: String },
+}
+
 fn main() -> std::process::ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -77,11 +173,53 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Serve { addr, data_dir, workers, sample, max_upload_bytes } => {
-            let limits = scanforge_server::ServerLimits { max_upload_bytes, ..Default::default() };
-            let options = scanforge_server::ServeOptions { addr, data_dir, workers, sample, limits };
-            tokio::runtime::Builder::new_multi_thread().enable_all().build()?.block_on(scanforge_server::serve(options))
+        Command::Serve {
+            addr,
+            data_dir,
+            workers,
+            sample,
+            auth,
+            max_upload_bytes,
+            min_free_bytes,
+            max_attempts,
+            retention,
+            upload_expiry,
+            run,
+            hooks,
+        } => {
+            let auth = match auth {
+                Auth::Required => scanforge_server::AuthMode::Required,
+                Auth::Off => scanforge_server::AuthMode::Off,
+                Auth::Auto if addr.ip().is_loopback() => scanforge_server::AuthMode::Off,
+                Auth::Auto => scanforge_server::AuthMode::Required,
+            };
+            let limits =
+                scanforge_server::ServerLimits { max_upload_bytes, min_free_bytes, max_attempts, ..Default::default() };
+            let options = scanforge_server::ServeOptions {
+                addr,
+                data_dir,
+                workers,
+                sample,
+                limits,
+                auth,
+                webhooks: hooks.config(),
+                retention,
+                upload_expiry,
+                shutdown_grace: run.shutdown_grace,
+                threads_per_job: run.threads_per_job,
+            };
+            runtime()?.block_on(scanforge_server::serve(options))
         }
+        Command::Worker { data_dir, workers, run, hooks } => {
+            let config = scanforge_worker::pool::WorkerConfig {
+                workers,
+                shutdown_grace: run.shutdown_grace,
+                threads_per_job: run.threads_per_job,
+                ..Default::default()
+            };
+            runtime()?.block_on(scanforge_server::run_worker(&data_dir, config, hooks.config()))
+        }
+        Command::Token { action, data_dir } => runtime()?.block_on(token(action, &data_dir)),
         Command::Run { archive, out, config } => run_archive(&archive, &out, config.as_deref()),
         Command::Inspect { file, json } => {
             let inspection = scanforge_formats::inspect::inspect(&file, &scanforge_formats::Limits::default())
@@ -115,6 +253,34 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime> {
+    Ok(tokio::runtime::Builder::new_multi_thread().enable_all().build()?)
+}
+
+async fn token(action: TokenAction, data_dir: &std::path::Path) -> Result<()> {
+    let tokens = scanforge_server::open_data_dir(data_dir).await?.tokens;
+    match action {
+        TokenAction::Create { tenant, name } => {
+            let (id, secret) = tokens.create(&tenant, &name).await?;
+            println!("token {id} for tenant {tenant} (shown once; store it now):");
+            println!("{secret}");
+        }
+        TokenAction::List => {
+            for t in tokens.list().await? {
+                let state = t.revoked_at.map(|at| format!("revoked {at}")).unwrap_or_else(|| "active".into());
+                println!("{}\t{}\t{}\tcreated {}\t{state}", t.id, t.tenant, t.name, t.created_at);
+            }
+        }
+        TokenAction::Revoke { id } => {
+            if !tokens.revoke(&id).await? {
+                anyhow::bail!("no active token {id}");
+            }
+            println!("revoked {id}");
+        }
+    }
+    Ok(())
 }
 
 fn run_archive(archive: &std::path::Path, out: &std::path::Path, config: Option<&std::path::Path>) -> Result<()> {

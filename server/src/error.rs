@@ -12,9 +12,15 @@ pub enum ApiError {
     /// 400: the request itself is malformed (bad multipart, unknown field, bad query).
     #[error("{message}")]
     BadRequest { code: &'static str, message: String },
+    /// 401: no token, or a token that is unknown or revoked.
+    #[error("{0}")]
+    Unauthorized(String),
     /// 404: no such job or artifact (for this tenant).
     #[error("{0}")]
     NotFound(String),
+    /// 409: the job's state does not allow the operation.
+    #[error("{0}")]
+    Conflict(String),
     /// 413: the upload is larger than the server accepts, or decompresses beyond the limits.
     #[error("{message}")]
     TooLarge { message: String, details: Vec<Problem> },
@@ -24,6 +30,15 @@ pub enum ApiError {
     /// 422: the archive or configuration was read but is not valid; every problem is listed.
     #[error("{message}")]
     Invalid { code: &'static str, message: String, details: Vec<Problem> },
+    /// 416: a `Range` outside the file.
+    #[error("{0}")]
+    RangeNotSatisfiable(String),
+    /// 503: not ready (database or disk).
+    #[error("{0}")]
+    Unavailable(String),
+    /// 507: the disk is too full to accept the upload safely.
+    #[error("{0}")]
+    InsufficientStorage(String),
     /// 500: our fault; logged with its cause, answered without it.
     #[error("internal error: {0}")]
     Internal(String),
@@ -71,7 +86,18 @@ impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let (status, code, details) = match &self {
             ApiError::BadRequest { code, .. } => (StatusCode::BAD_REQUEST, *code, vec![]),
+            ApiError::Unauthorized(_) => {
+                let body = ErrorBody {
+                    error: ErrorDetail { code: "unauthorized".into(), message: self.to_string(), details: vec![] },
+                };
+                return (StatusCode::UNAUTHORIZED, [(axum::http::header::WWW_AUTHENTICATE, "Bearer")], Json(body))
+                    .into_response();
+            }
             ApiError::NotFound(_) => (StatusCode::NOT_FOUND, "not_found", vec![]),
+            ApiError::Conflict(_) => (StatusCode::CONFLICT, "conflict", vec![]),
+            ApiError::RangeNotSatisfiable(_) => (StatusCode::RANGE_NOT_SATISFIABLE, "range_not_satisfiable", vec![]),
+            ApiError::Unavailable(_) => (StatusCode::SERVICE_UNAVAILABLE, "unavailable", vec![]),
+            ApiError::InsufficientStorage(_) => (StatusCode::INSUFFICIENT_STORAGE, "insufficient_storage", vec![]),
             ApiError::TooLarge { details, .. } => (StatusCode::PAYLOAD_TOO_LARGE, "too_large", details.clone()),
             ApiError::UnsupportedMediaType(_) => (StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported_media_type", vec![]),
             ApiError::Invalid { code, details, .. } => (StatusCode::UNPROCESSABLE_ENTITY, *code, details.clone()),
@@ -94,7 +120,12 @@ impl IntoResponse for ApiError {
 
 impl From<scanforge_worker::QueueError> for ApiError {
     fn from(e: scanforge_worker::QueueError) -> Self {
-        ApiError::internal("job queue", e)
+        use scanforge_worker::QueueError as Q;
+        match e {
+            Q::NotFound(id) => ApiError::NotFound(format!("no job {id}")),
+            e @ Q::Conflict { .. } => ApiError::Conflict(e.to_string()),
+            other => ApiError::internal("job queue", other),
+        }
     }
 }
 

@@ -1,11 +1,18 @@
 //! HTTP only: the REST API (`/api/v1`), its OpenAPI document, and the web page. Jobs are queued
 //! and run through `scanforge_worker`; nothing here touches geometry.
 
+pub mod auth;
 pub mod error;
+mod housekeeping;
 pub mod http;
+
+pub use auth::AuthMode;
 
 use scanforge_formats::Limits;
 use scanforge_worker::pool::{WorkerConfig, Workers};
+use scanforge_worker::tokens::TokenStore;
+use scanforge_worker::uploads::UploadStore;
+use scanforge_worker::webhook::{Notifier, WebhookConfig};
 use scanforge_worker::{ArtifactStore, JobQueue, LocalStore, SqliteQueue, SystemClock};
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -22,11 +29,25 @@ pub struct ServerLimits {
     /// What an accepted archive may decompress to.
     pub archive: Limits,
     pub max_attempts: u32,
+    /// Uploads are refused with 507 when the data directory's disk has less free space than this
+    /// (plus the upload's declared length).
+    pub min_free_bytes: u64,
+    /// Bytes of a request body on routes that take no upload.
+    pub max_body_bytes: usize,
+    /// Resumable uploads in progress per tenant.
+    pub max_open_uploads: u32,
 }
 
 impl Default for ServerLimits {
     fn default() -> Self {
-        ServerLimits { max_upload_bytes: 8 << 30, archive: Limits::default(), max_attempts: 3 }
+        ServerLimits {
+            max_upload_bytes: 8 << 30,
+            archive: Limits::default(),
+            max_attempts: 3,
+            min_free_bytes: 1 << 30,
+            max_body_bytes: 1 << 20,
+            max_open_uploads: 16,
+        }
     }
 }
 
@@ -35,8 +56,15 @@ impl Default for ServerLimits {
 pub struct AppState {
     pub queue: Arc<dyn JobQueue>,
     pub store: Arc<dyn ArtifactStore>,
+    pub tokens: TokenStore,
+    pub uploads: UploadStore,
+    pub auth: AuthMode,
     pub wake: Arc<Notify>,
     pub limits: ServerLimits,
+    pub data_dir: PathBuf,
+    pub notifier: Arc<Notifier>,
+    pub allow_private_webhooks: bool,
+    pub counters: Arc<http::metrics::Counters>,
 }
 
 #[derive(OpenApi)]
@@ -47,6 +75,8 @@ struct ApiDoc;
 pub fn app(state: AppState) -> axum::Router {
     let (api, openapi) = OpenApiRouter::with_openapi(ApiDoc::openapi())
         .merge(http::jobs::router())
+        .merge(http::uploads::router())
+        .merge(http::stages::router())
         .merge(http::health::router())
         .split_for_parts();
     let openapi = Arc::new(openapi);
@@ -57,11 +87,12 @@ pub fn app(state: AppState) -> axum::Router {
             async move { axum::Json(doc.as_ref().clone()) }
         }),
     )
+    .route("/metrics", axum::routing::get(http::metrics::prometheus))
     .merge(http::page::router())
     .fallback(|| async { error::ApiError::NotFound("no such route".into()) })
-    // Uploads are capped by `stream_to_file` as they stream; the extractor's 2 MB default
-    // would refuse every real archive.
-    .layer(axum::extract::DefaultBodyLimit::disable())
+    // Every body-taking extractor is capped; the upload routes stream their bodies through
+    // `stream_to_file`, which applies the upload limit instead.
+    .layer(axum::extract::DefaultBodyLimit::max(state.limits.max_body_bytes))
     .layer(tower_http::trace::TraceLayer::new_for_http())
     .with_state(state)
 }
@@ -75,52 +106,130 @@ pub struct ServeOptions {
     /// Queue the built-in sample archive when the database has no jobs yet.
     pub sample: bool,
     pub limits: ServerLimits,
+    pub auth: AuthMode,
+    pub webhooks: WebhookConfig,
+    /// Delete finished jobs and their files this long after they ended.
+    pub retention: std::time::Duration,
+    /// Delete resumable uploads not touched for this long.
+    pub upload_expiry: std::time::Duration,
+    pub shutdown_grace: std::time::Duration,
+    pub threads_per_job: usize,
 }
 
 /// Runs the server and its in-process workers until SIGTERM or Ctrl-C. Prints
 /// `scanforge listening on http://ADDR` on stdout once the socket is bound.
 pub async fn serve(options: ServeOptions) -> anyhow::Result<()> {
     use anyhow::Context;
-    std::fs::create_dir_all(&options.data_dir)
-        .with_context(|| format!("creating the data directory {}", options.data_dir.display()))?;
-    let pool = scanforge_worker::db::open(&options.data_dir.join("jobs.db")).await?;
-    let queue: Arc<dyn JobQueue> = Arc::new(SqliteQueue::new(pool, Arc::new(SystemClock)));
-    let store: Arc<dyn ArtifactStore> =
-        Arc::new(LocalStore::open(&options.data_dir).context("opening the artifact store")?);
-    let purged = store.purge_incoming().await?;
-    if purged > 0 {
-        tracing::info!(purged, "removed uploads that were never accepted");
-    }
-    let rescued = queue.rescue_expired().await?;
-    if rescued > 0 {
-        tracing::info!(rescued, "jobs whose worker stopped were put back in the queue");
-    }
-    let state =
-        AppState { queue: queue.clone(), store: store.clone(), wake: Arc::new(Notify::new()), limits: options.limits };
-    if options.sample {
-        enqueue_sample(&state).await?;
-    }
-
     let listener =
         tokio::net::TcpListener::bind(options.addr).await.with_context(|| format!("binding {}", options.addr))?;
     let addr = listener.local_addr()?;
-    if !addr.ip().is_loopback() {
-        tracing::warn!(%addr, "listening beyond loopback without authentication (tokens arrive with the service issue)");
+    match options.auth {
+        AuthMode::Off if !addr.ip().is_loopback() => anyhow::bail!(
+            "refusing to serve {addr} without authentication: use --auth required (tokens from `scanforge token create`), or bind a loopback address"
+        ),
+        AuthMode::Off => {
+            tracing::warn!(%addr, "authentication is off (loopback only): every request is tenant `local`")
+        }
+        AuthMode::Required => tracing::info!("authentication required: requests need `Authorization: Bearer <token>`"),
+    }
+    let opened = open_data_dir(&options.data_dir).await?;
+    let purged = opened.store.purge_incoming().await?;
+    if purged > 0 {
+        tracing::info!(purged, "removed uploads that were never accepted");
+    }
+    let rescued = opened.queue.rescue_expired().await?;
+    if rescued > 0 {
+        tracing::info!(rescued, "jobs whose worker stopped were put back in the queue");
+    }
+    let notifier = Notifier::new(opened.queue.clone(), options.webhooks.clone());
+    let state = AppState {
+        queue: opened.queue.clone(),
+        store: opened.store.clone(),
+        tokens: opened.tokens,
+        uploads: opened.uploads,
+        auth: options.auth,
+        wake: Arc::new(Notify::new()),
+        limits: options.limits,
+        data_dir: options.data_dir.clone(),
+        notifier: notifier.clone(),
+        allow_private_webhooks: options.webhooks.allow_private,
+        counters: Arc::default(),
+    };
+    if options.sample {
+        enqueue_sample(&state).await?;
     }
     println!("scanforge listening on http://{addr}");
 
     let (stop_tx, stop_rx) = watch::channel(false);
+    let worker_config = WorkerConfig {
+        workers: options.workers,
+        limits: options.limits.archive,
+        shutdown_grace: options.shutdown_grace,
+        threads_per_job: options.threads_per_job,
+        ..WorkerConfig::default()
+    };
+    let runner = Arc::new(scanforge_worker::pool::PipelineRunner::new(options.threads_per_job)?);
     let workers = Arc::new(Workers {
-        queue,
-        store,
-        config: WorkerConfig { workers: options.workers, limits: options.limits.archive, ..WorkerConfig::default() },
+        queue: opened.queue,
+        store: opened.store,
+        config: worker_config,
         wake: state.wake.clone(),
+        runner,
+        notifier: Some(notifier),
     });
-    let worker_task = tokio::spawn(workers.run(stop_rx));
+    let worker_task = tokio::spawn(workers.run(stop_rx.clone()));
+    let sweeper = tokio::spawn(housekeeping::run(state.clone(), options.retention, options.upload_expiry, stop_rx));
     axum::serve(listener, app(state)).with_graceful_shutdown(shutdown_signal()).await.context("serving HTTP")?;
-    tracing::info!("shutting down: running jobs are released for a later attempt");
+    tracing::info!("shutting down: running jobs finish within the grace period or are released for a later attempt");
     let _ = stop_tx.send(true);
     let _ = worker_task.await;
+    let _ = sweeper.await;
+    Ok(())
+}
+
+/// The database, artifact store and token store of a data directory, opened and migrated.
+pub struct DataDir {
+    pub queue: Arc<dyn JobQueue>,
+    pub store: Arc<dyn ArtifactStore>,
+    pub tokens: TokenStore,
+    pub uploads: UploadStore,
+}
+
+pub async fn open_data_dir(dir: &std::path::Path) -> anyhow::Result<DataDir> {
+    use anyhow::Context;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating the data directory {}", dir.display()))?;
+    let pool = scanforge_worker::db::open(&dir.join("jobs.db")).await?;
+    let queue: Arc<dyn JobQueue> = Arc::new(SqliteQueue::new(pool.clone(), Arc::new(SystemClock)));
+    let store: Arc<dyn ArtifactStore> = Arc::new(LocalStore::open(dir).context("opening the artifact store")?);
+    let tokens = TokenStore::new(pool.clone(), Arc::new(SystemClock));
+    Ok(DataDir { queue, store, tokens, uploads: UploadStore::new(pool, Arc::new(SystemClock)) })
+}
+
+/// `scanforge worker`: workers only, sharing the data directory (and its database) with a
+/// server and other workers. Runs until SIGTERM or Ctrl-C.
+pub async fn run_worker(
+    data_dir: &std::path::Path,
+    config: WorkerConfig,
+    webhooks: WebhookConfig,
+) -> anyhow::Result<()> {
+    let opened = open_data_dir(data_dir).await?;
+    let notifier = Notifier::new(opened.queue.clone(), webhooks);
+    let runner = Arc::new(scanforge_worker::pool::PipelineRunner::new(config.threads_per_job)?);
+    let workers = Arc::new(Workers {
+        queue: opened.queue,
+        store: opened.store,
+        config,
+        wake: Arc::new(Notify::new()),
+        runner,
+        notifier: Some(notifier),
+    });
+    let (stop_tx, stop_rx) = watch::channel(false);
+    println!("scanforge worker started (pid {})", std::process::id());
+    let task = tokio::spawn(workers.run(stop_rx));
+    shutdown_signal().await;
+    tracing::info!("shutting down: running jobs finish within the grace period or are released");
+    let _ = stop_tx.send(true);
+    let _ = task.await;
     Ok(())
 }
 
@@ -144,6 +253,8 @@ async fn enqueue_sample(state: &AppState) -> anyhow::Result<()> {
             input_name: Some("sample-two-station-room.zip".into()),
             input_bytes: bytes.len() as u64,
             max_attempts: state.limits.max_attempts,
+            idempotency_key: None,
+            webhook_url: None,
         })
         .await?;
     tracing::info!("queued the sample job");

@@ -9,7 +9,12 @@ pub mod progress;
 pub mod queue;
 pub mod runner;
 pub mod store;
+pub mod tokens;
+pub mod uploads;
+pub mod webhook;
 
 pub use clock::{Clock, ManualClock, SystemClock};
-pub use queue::{Job, JobQueue, JobState, Lease, ListFilter, NewJob, QueueError, SqliteQueue, StageProgress};
+pub use queue::{
+    Job, JobQueue, JobState, Lease, ListFilter, NewJob, QueueError, SqliteQueue, StageProgress, WebhookDelivery,
+};
 pub use store::{ArtifactInfo, ArtifactStore, LocalStore, StoreError};

@@ -14,6 +14,11 @@ pub struct IncomingFile {
 }
 
 impl IncomingFile {
+    /// Takes charge of a complete file at `path`: deleted on drop unless accepted.
+    pub fn adopt(path: PathBuf, bytes: u64) -> Self {
+        IncomingFile { path: Some(path), bytes }
+    }
+
     pub fn path(&self) -> &Path {
         self.path.as_deref().unwrap_or(Path::new(""))
     }

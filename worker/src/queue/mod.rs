@@ -85,6 +85,8 @@ pub struct Job {
     /// The uploaded file's name, when the client gave one.
     pub input_name: Option<String>,
     pub input_bytes: u64,
+    /// Where the job's end is announced, if anywhere.
+    pub webhook_url: Option<String>,
     /// RFC 3339.
     pub created_at: String,
     pub started_at: Option<String>,
@@ -102,6 +104,8 @@ pub struct NewJob {
     pub input_name: Option<String>,
     pub input_bytes: u64,
     pub max_attempts: u32,
+    pub idempotency_key: Option<String>,
+    pub webhook_url: Option<String>,
 }
 
 /// A claimed job and the token that fences its completion.
@@ -136,6 +140,12 @@ pub enum QueueError {
     LeaseLost(String),
     #[error("no job {0}")]
     NotFound(String),
+    /// The job is in a state that does not allow the operation.
+    #[error("job {id} is {state}; {action} needs {needs}")]
+    Conflict { id: String, state: &'static str, action: &'static str, needs: &'static str },
+    /// Another job already has this idempotency key.
+    #[error("idempotency key already used")]
+    Duplicate,
     #[error("queue storage: {0}")]
     Storage(#[from] sqlx::Error),
     #[error("queue data: {0}")]
@@ -163,4 +173,38 @@ pub trait JobQueue: Send + Sync {
     /// Running jobs whose lease expired go back to `retrying`, or to `failed` after their last
     /// attempt. Returns how many were rescued.
     async fn rescue_expired(&self) -> Result<u64, QueueError>;
+
+    /// Cancels a queued job at once; marks a running one so its worker stops it.
+    async fn request_cancel(&self, id: &str) -> Result<Job, QueueError>;
+    /// Puts a failed or cancelled job back in the queue with a fresh set of attempts.
+    async fn retry(&self, id: &str) -> Result<Job, QueueError>;
+    /// Removes a job that is not running.
+    async fn delete(&self, id: &str) -> Result<(), QueueError>;
+    async fn find_by_idempotency_key(&self, tenant: &str, key: &str) -> Result<Option<Job>, QueueError>;
+    /// Jobs per state, for `/metrics`.
+    async fn counts(&self) -> Result<Vec<(JobState, u64)>, QueueError>;
+    /// Per stage: total seconds and count over succeeded jobs, for `/metrics`.
+    async fn stage_seconds(&self) -> Result<Vec<(String, f64, u64)>, QueueError>;
+    /// Terminal jobs that finished before `before_ms`, for retention.
+    async fn finished_before(&self, before_ms: i64) -> Result<Vec<String>, QueueError>;
+    /// Whether the storage answers.
+    async fn ping(&self) -> Result<(), QueueError>;
+    async fn record_delivery(&self, delivery: &WebhookDelivery) -> Result<(), QueueError>;
+    async fn deliveries(&self, job: &str) -> Result<Vec<WebhookDelivery>, QueueError>;
+}
+
+/// One attempt to announce a job's end to its webhook.
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+pub struct WebhookDelivery {
+    pub job_id: String,
+    pub url: String,
+    /// The state announced.
+    pub event: String,
+    pub attempt: u32,
+    /// The receiver's HTTP status, when it answered.
+    pub status: Option<u16>,
+    pub error: Option<String>,
+    pub delivered: bool,
+    /// RFC 3339.
+    pub at: String,
 }

@@ -1,4 +1,6 @@
-use super::{Job, JobQueue, JobState, Lease, ListFilter, NewJob, ProgressUpdate, QueueError, StageProgress};
+use super::{
+    Job, JobQueue, JobState, Lease, ListFilter, NewJob, ProgressUpdate, QueueError, StageProgress, WebhookDelivery,
+};
 use crate::clock::{Clock, rfc3339};
 use async_trait::async_trait;
 use sqlx::sqlite::{SqlitePool, SqliteRow};
@@ -60,7 +62,7 @@ fn fenced_update(assignments: &str, n: usize) -> String {
     )
 }
 
-const COLUMNS: &str = "id, tenant, state, attempt, max_attempts, stage, progress, stages, error, config, input_name, input_bytes, cancel_requested, created_at, started_at, finished_at";
+const COLUMNS: &str = "id, tenant, state, attempt, max_attempts, stage, progress, stages, error, config, input_name, input_bytes, webhook_url, cancel_requested, created_at, started_at, finished_at";
 
 fn job_from_row(row: &SqliteRow) -> Result<Job, QueueError> {
     let state: String = row.try_get("state")?;
@@ -81,6 +83,7 @@ fn job_from_row(row: &SqliteRow) -> Result<Job, QueueError> {
         config: serde_json::from_str(&config).map_err(|e| QueueError::Data(e.to_string()))?,
         input_name: row.try_get("input_name")?,
         input_bytes: row.try_get::<i64, _>("input_bytes")? as u64,
+        webhook_url: row.try_get("webhook_url")?,
         cancel_requested: row.try_get::<i64, _>("cancel_requested")? != 0,
         created_at: rfc3339(row.try_get("created_at")?),
         started_at: ms("started_at")?,
@@ -97,8 +100,9 @@ impl JobQueue for SqliteQueue {
     async fn enqueue(&self, job: NewJob) -> Result<Job, QueueError> {
         let now = self.clock.now_ms();
         let sql = format!(
-            "INSERT INTO jobs (id, tenant, state, max_attempts, config, input_name, input_bytes, run_after, created_at)
-             VALUES (?, ?, 'queued', ?, ?, ?, ?, ?, ?) RETURNING {COLUMNS}"
+            "INSERT INTO jobs (id, tenant, state, max_attempts, config, input_name, input_bytes, run_after, created_at,
+                               idempotency_key, webhook_url)
+             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10) RETURNING {COLUMNS}"
         );
         let row = sqlx::query(&sql)
             .bind(&job.id)
@@ -109,8 +113,16 @@ impl JobQueue for SqliteQueue {
             .bind(job.input_bytes as i64)
             .bind(now)
             .bind(now)
+            .bind(&job.idempotency_key)
+            .bind(&job.webhook_url)
             .fetch_one(&self.pool)
-            .await?;
+            .await
+            .map_err(|e| match &e {
+                sqlx::Error::Database(d) if d.is_unique_violation() && job.idempotency_key.is_some() => {
+                    QueueError::Duplicate
+                }
+                _ => QueueError::Storage(e),
+            })?;
         job_from_row(&row)
     }
 
@@ -239,6 +251,150 @@ impl JobQueue for SqliteQueue {
         .await?;
         Ok(done.rows_affected())
     }
+
+    async fn request_cancel(&self, id: &str) -> Result<Job, QueueError> {
+        let now = self.clock.now_ms();
+        let sql = format!(
+            "UPDATE jobs SET
+                state = CASE WHEN state IN ('queued', 'retrying') THEN 'cancelled' ELSE state END,
+                finished_at = CASE WHEN state IN ('queued', 'retrying') THEN ?1 ELSE finished_at END,
+                error = CASE WHEN state IN ('queued', 'retrying') THEN 'cancelled by request' ELSE error END,
+                cancel_requested = 1
+             WHERE id = ?2 AND state IN ('queued', 'retrying', 'running') RETURNING {COLUMNS}"
+        );
+        match sqlx::query(&sql).bind(now).bind(id).fetch_optional(&self.pool).await? {
+            Some(row) => job_from_row(&row),
+            None => Err(self.conflict(id, "cancelling", "a queued, retrying or running job").await),
+        }
+    }
+
+    async fn retry(&self, id: &str) -> Result<Job, QueueError> {
+        let sql = format!(
+            "UPDATE jobs SET state = 'queued', attempt = 0, error = NULL, finished_at = NULL, cancel_requested = 0,
+                    run_after = ?1, progress = 0, stage = NULL, stages = '[]'
+             WHERE id = ?2 AND state IN ('failed', 'cancelled') RETURNING {COLUMNS}"
+        );
+        match sqlx::query(&sql).bind(self.clock.now_ms()).bind(id).fetch_optional(&self.pool).await? {
+            Some(row) => job_from_row(&row),
+            None => Err(self.conflict(id, "retrying", "a failed or cancelled job").await),
+        }
+    }
+
+    async fn delete(&self, id: &str) -> Result<(), QueueError> {
+        let done =
+            sqlx::query("DELETE FROM jobs WHERE id = ? AND state != 'running'").bind(id).execute(&self.pool).await?;
+        if done.rows_affected() == 0 {
+            return Err(self.conflict(id, "deleting", "a job that is not running (cancel it first)").await);
+        }
+        sqlx::query("DELETE FROM webhook_deliveries WHERE job_id = ?").bind(id).execute(&self.pool).await?;
+        Ok(())
+    }
+
+    async fn find_by_idempotency_key(&self, tenant: &str, key: &str) -> Result<Option<Job>, QueueError> {
+        let sql = format!("SELECT {COLUMNS} FROM jobs WHERE tenant = ? AND idempotency_key = ?");
+        sqlx::query(&sql)
+            .bind(tenant)
+            .bind(key)
+            .fetch_optional(&self.pool)
+            .await?
+            .as_ref()
+            .map(job_from_row)
+            .transpose()
+    }
+
+    async fn counts(&self) -> Result<Vec<(JobState, u64)>, QueueError> {
+        let rows = sqlx::query("SELECT state, COUNT(*) AS n FROM jobs GROUP BY state").fetch_all(&self.pool).await?;
+        let mut out = Vec::new();
+        for row in rows {
+            let state: String = row.try_get("state")?;
+            if let Some(state) = JobState::parse(&state) {
+                out.push((state, row.try_get::<i64, _>("n")? as u64));
+            }
+        }
+        Ok(out)
+    }
+
+    async fn stage_seconds(&self) -> Result<Vec<(String, f64, u64)>, QueueError> {
+        let rows = sqlx::query(
+            "SELECT json_extract(s.value, '$.name') AS name, SUM(json_extract(s.value, '$.seconds')) AS total, COUNT(*) AS n
+             FROM jobs, json_each(jobs.stages) AS s WHERE jobs.state = 'succeeded' GROUP BY name ORDER BY name",
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .map(|r| {
+                Ok((
+                    r.try_get("name")?,
+                    r.try_get::<Option<f64>, _>("total")?.unwrap_or(0.0),
+                    r.try_get::<i64, _>("n")? as u64,
+                ))
+            })
+            .collect()
+    }
+
+    async fn finished_before(&self, before_ms: i64) -> Result<Vec<String>, QueueError> {
+        let rows = sqlx::query("SELECT id FROM jobs WHERE finished_at IS NOT NULL AND finished_at < ? ORDER BY seq")
+            .bind(before_ms)
+            .fetch_all(&self.pool)
+            .await?;
+        rows.iter().map(|r| r.try_get::<String, _>("id").map_err(QueueError::from)).collect()
+    }
+
+    async fn ping(&self) -> Result<(), QueueError> {
+        sqlx::query("SELECT 1").execute(&self.pool).await?;
+        Ok(())
+    }
+
+    async fn record_delivery(&self, d: &WebhookDelivery) -> Result<(), QueueError> {
+        sqlx::query(
+            "INSERT INTO webhook_deliveries (job_id, url, event, attempt, status, error, delivered, at) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+        )
+        .bind(&d.job_id)
+        .bind(&d.url)
+        .bind(&d.event)
+        .bind(d.attempt as i64)
+        .bind(d.status.map(|s| s as i64))
+        .bind(&d.error)
+        .bind(d.delivered)
+        .bind(self.clock.now_ms())
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+
+    async fn deliveries(&self, job: &str) -> Result<Vec<WebhookDelivery>, QueueError> {
+        let rows = sqlx::query(
+            "SELECT job_id, url, event, attempt, status, error, delivered, at FROM webhook_deliveries WHERE job_id = ? ORDER BY seq",
+        )
+        .bind(job)
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .map(|r| {
+                Ok(WebhookDelivery {
+                    job_id: r.try_get("job_id")?,
+                    url: r.try_get("url")?,
+                    event: r.try_get("event")?,
+                    attempt: r.try_get::<i64, _>("attempt")? as u32,
+                    status: r.try_get::<Option<i64>, _>("status")?.map(|s| s as u16),
+                    error: r.try_get("error")?,
+                    delivered: r.try_get::<i64, _>("delivered")? != 0,
+                    at: rfc3339(r.try_get("at")?),
+                })
+            })
+            .collect()
+    }
+}
+
+impl SqliteQueue {
+    /// Why an operation found no row to change: the job is missing, or in the wrong state.
+    async fn conflict(&self, id: &str, action: &'static str, needs: &'static str) -> QueueError {
+        match self.get(id).await {
+            Ok(Some(job)) => QueueError::Conflict { id: id.to_string(), state: job.state.as_str(), action, needs },
+            Ok(None) => QueueError::NotFound(id.to_string()),
+            Err(e) => e,
+        }
+    }
 }
 
 #[cfg(test)]
@@ -260,7 +416,46 @@ mod tests {
             input_name: None,
             input_bytes: 1,
             max_attempts: 2,
+            idempotency_key: None,
+            webhook_url: None,
         }
+    }
+
+    #[tokio::test]
+    async fn cancel_retry_delete_follow_the_state_machine() {
+        let clock = ManualClock::at(1_000_000);
+        let (q, _dir) = queue(&clock).await;
+        q.enqueue(new_job(1)).await.expect("enqueue");
+        q.enqueue(new_job(2)).await.expect("enqueue");
+        // A queued job is cancelled at once.
+        let job = q.request_cancel("job-1").await.expect("cancel");
+        assert_eq!((job.state, job.finished_at.is_some()), (JobState::Cancelled, true));
+        assert!(matches!(q.request_cancel("job-1").await, Err(QueueError::Conflict { .. })));
+        // A running job is only marked; its worker sees it on the next heartbeat.
+        let lease = q.claim("w", Duration::from_secs(30)).await.expect("claim").expect("job-2");
+        assert_eq!(q.request_cancel("job-2").await.expect("cancel").state, JobState::Running);
+        assert!(q.heartbeat(&lease, &ProgressUpdate::default(), Duration::from_secs(30)).await.expect("beat"));
+        assert!(matches!(q.delete("job-2").await, Err(QueueError::Conflict { .. })), "running jobs are not deleted");
+        q.cancelled(&lease).await.expect("cancelled");
+        // Retry brings a cancelled job back with fresh attempts.
+        let job = q.retry("job-2").await.expect("retry");
+        assert_eq!((job.state, job.attempt, job.cancel_requested), (JobState::Queued, 0, false));
+        assert!(matches!(q.retry("job-2").await, Err(QueueError::Conflict { .. })));
+        q.delete("job-1").await.expect("delete");
+        assert!(q.get("job-1").await.expect("get").is_none());
+        assert!(matches!(q.delete("job-9").await, Err(QueueError::NotFound(_))));
+    }
+
+    #[tokio::test]
+    async fn an_idempotency_key_is_taken_once_per_tenant() {
+        let clock = ManualClock::at(1_000_000);
+        let (q, _dir) = queue(&clock).await;
+        let keyed =
+            |n, tenant: &str| NewJob { idempotency_key: Some("k1".into()), tenant: tenant.into(), ..new_job(n) };
+        q.enqueue(keyed(1, "t")).await.expect("first");
+        assert!(matches!(q.enqueue(keyed(2, "t")).await, Err(QueueError::Duplicate)));
+        q.enqueue(keyed(3, "other")).await.expect("another tenant may use the same key");
+        assert_eq!(q.find_by_idempotency_key("t", "k1").await.expect("find").map(|j| j.id), Some("job-1".into()));
     }
 
     #[tokio::test]

@@ -10,7 +10,7 @@ pub struct LocalStore {
 
 impl LocalStore {
     pub fn open(root: &Path) -> Result<Self, StoreError> {
-        for dir in [root.join("jobs"), root.join("incoming")] {
+        for dir in [root.join("jobs"), root.join("incoming"), root.join("uploads")] {
             std::fs::create_dir_all(&dir).map_err(|e| StoreError::io(format!("creating {}", dir.display()), e))?;
         }
         Ok(LocalStore { root: root.to_path_buf() })
@@ -99,6 +99,19 @@ impl ArtifactStore for LocalStore {
     async fn artifact_path(&self, job: &str, name: &str) -> Result<Option<PathBuf>, StoreError> {
         let path = self.job_dir(job)?.join("artifacts").join(check_name(name)?);
         Ok(tokio::fs::metadata(&path).await.ok().filter(|m| m.is_file()).map(|_| path))
+    }
+
+    async fn delete_job(&self, job: &str) -> Result<(), StoreError> {
+        let dir = self.job_dir(job)?;
+        match tokio::fs::remove_dir_all(&dir).await {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+            Err(e) => Err(StoreError::io(format!("removing {}", dir.display()), e)),
+        }
+    }
+
+    fn upload_path(&self, upload: &str) -> Result<PathBuf, StoreError> {
+        Ok(self.root.join("uploads").join(check_name(upload)?))
     }
 
     async fn purge_incoming(&self) -> Result<u64, StoreError> {

@@ -49,6 +49,11 @@ pub trait ArtifactStore: Send + Sync {
     async fn artifact_path(&self, job: &str, name: &str) -> Result<Option<PathBuf>, StoreError>;
     /// Removes uploads that were never accepted (left by a crash or an aborted request).
     async fn purge_incoming(&self) -> Result<u64, StoreError>;
+    /// Removes a job's input and artifacts.
+    async fn delete_job(&self, job: &str) -> Result<(), StoreError>;
+    /// The local file a resumable upload is assembled in (kept across restarts until it is
+    /// committed or expires).
+    fn upload_path(&self, upload: &str) -> Result<PathBuf, StoreError>;
 }
 
 /// Job ids and artifact names become path components only after this check, so nothing a client
