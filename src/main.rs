@@ -110,6 +110,10 @@ struct WorkerArgs {
     /// On shutdown, how long a running job may go on before it is cancelled and released.
     #[arg(long, default_value = "10s", value_parser = humantime::parse_duration)]
     shutdown_grace: Duration,
+    /// A running job's lease: a worker that stops heartbeating for this long loses its job to
+    /// another worker.
+    #[arg(long, default_value = "30s", value_parser = humantime::parse_duration)]
+    lease: Duration,
     /// Threads each job may use (its own rayon pool).
     #[arg(long, default_value_t = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2))]
     threads_per_job: usize,
@@ -207,12 +211,14 @@ fn run(cli: Cli) -> Result<()> {
                 upload_expiry,
                 shutdown_grace: run.shutdown_grace,
                 threads_per_job: run.threads_per_job,
+                lease: run.lease,
             };
             runtime()?.block_on(scanforge_server::serve(options))
         }
         Command::Worker { data_dir, workers, run, hooks } => {
             let config = scanforge_worker::pool::WorkerConfig {
                 workers,
+                lease: run.lease,
                 shutdown_grace: run.shutdown_grace,
                 threads_per_job: run.threads_per_job,
                 ..Default::default()

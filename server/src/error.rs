@@ -139,3 +139,38 @@ impl From<scanforge_worker::StoreError> for ApiError {
         }
     }
 }
+
+/// `Json<T>` whose rejections are `ApiError`s (axum's own answer in plain text).
+pub struct ApiJson<T>(pub T);
+
+impl<T: serde::de::DeserializeOwned, S: Send + Sync> axum::extract::FromRequest<S> for ApiJson<T> {
+    type Rejection = ApiError;
+
+    async fn from_request(req: axum::extract::Request, state: &S) -> Result<Self, Self::Rejection> {
+        match Json::<T>::from_request(req, state).await {
+            Ok(Json(value)) => Ok(ApiJson(value)),
+            Err(rejection) if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE => Err(ApiError::TooLarge {
+                message: "the request body is larger than this route accepts".into(),
+                details: vec![],
+            }),
+            Err(rejection) if rejection.status() == StatusCode::UNSUPPORTED_MEDIA_TYPE => {
+                Err(ApiError::UnsupportedMediaType("send the body as application/json".into()))
+            }
+            Err(rejection) => Err(ApiError::bad_request("body_invalid", rejection.body_text())),
+        }
+    }
+}
+
+/// `Query<T>` whose rejections are `ApiError`s.
+pub struct ApiQuery<T>(pub T);
+
+impl<T: serde::de::DeserializeOwned, S: Send + Sync> axum::extract::FromRequestParts<S> for ApiQuery<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut axum::http::request::Parts, state: &S) -> Result<Self, Self::Rejection> {
+        axum::extract::Query::<T>::from_request_parts(parts, state)
+            .await
+            .map(|axum::extract::Query(v)| ApiQuery(v))
+            .map_err(|r| ApiError::bad_request("query_invalid", r.body_text()))
+    }
+}

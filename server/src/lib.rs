@@ -114,6 +114,7 @@ pub struct ServeOptions {
     pub upload_expiry: std::time::Duration,
     pub shutdown_grace: std::time::Duration,
     pub threads_per_job: usize,
+    pub lease: std::time::Duration,
 }
 
 /// Runs the server and its in-process workers until SIGTERM or Ctrl-C. Prints
@@ -166,6 +167,7 @@ pub async fn serve(options: ServeOptions) -> anyhow::Result<()> {
         limits: options.limits.archive,
         shutdown_grace: options.shutdown_grace,
         threads_per_job: options.threads_per_job,
+        lease: options.lease,
         ..WorkerConfig::default()
     };
     let runner = Arc::new(scanforge_worker::pool::PipelineRunner::new(options.threads_per_job)?);

@@ -23,9 +23,15 @@ pub struct Server {
 
 impl Server {
     pub fn start(data_dir: &Path, workers: usize) -> Server {
+        Server::start_with(data_dir, &["--workers", &workers.to_string()])
+    }
+
+    /// `scanforge serve` on a free loopback port with extra arguments.
+    pub fn start_with(data_dir: &Path, args: &[&str]) -> Server {
         let mut child = Command::new(BIN)
-            .args(["serve", "--addr", "127.0.0.1:0", "--workers", &workers.to_string(), "--data-dir"])
+            .args(["serve", "--addr", "127.0.0.1:0", "--data-dir"])
             .arg(data_dir)
+            .args(args)
             .env("RUST_LOG", "warn")
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
@@ -76,27 +82,63 @@ pub fn client() -> reqwest::blocking::Client {
 
 /// Uploads `archive` as multipart; returns the status and the JSON body.
 pub fn upload(server: &Server, archive: &Path, config: Option<&str>) -> (u16, serde_json::Value) {
+    upload_as(server, archive, config, None)
+}
+
+/// The same, with a bearer token.
+pub fn upload_as(
+    server: &Server,
+    archive: &Path,
+    config: Option<&str>,
+    token: Option<&str>,
+) -> (u16, serde_json::Value) {
     let mut form = reqwest::blocking::multipart::Form::new().file("archive", archive).expect("archive part");
     if let Some(config) = config {
         form = form.text("config", config.to_string());
     }
-    let res = client().post(server.url("/api/v1/jobs")).multipart(form).send().expect("POST /api/v1/jobs");
+    let mut req = client().post(server.url("/api/v1/jobs")).multipart(form);
+    if let Some(token) = token {
+        req = req.bearer_auth(token);
+    }
+    let res = req.send().expect("POST /api/v1/jobs");
     let status = res.status().as_u16();
     (status, res.json().expect("a JSON body"))
 }
 
 /// Polls the job until it reaches a terminal state.
 pub fn wait_for_job(server: &Server, id: &str, timeout: Duration) -> serde_json::Value {
+    wait_for(server, id, timeout, None, |job| {
+        ["succeeded", "failed", "cancelled"].contains(&job["state"].as_str().unwrap_or(""))
+    })
+}
+
+/// Polls the job until `done` holds.
+pub fn wait_for(
+    server: &Server,
+    id: &str,
+    timeout: Duration,
+    token: Option<&str>,
+    done: impl Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
     let deadline = Instant::now() + timeout;
     loop {
-        let job: serde_json::Value =
-            client().get(server.url(&format!("/api/v1/jobs/{id}"))).send().expect("GET job").json().expect("job JSON");
-        if ["succeeded", "failed", "cancelled"].contains(&job["state"].as_str().unwrap_or("")) {
+        let mut req = client().get(server.url(&format!("/api/v1/jobs/{id}")));
+        if let Some(token) = token {
+            req = req.bearer_auth(token);
+        }
+        let job: serde_json::Value = req.send().expect("GET job").json().expect("job JSON");
+        if done(&job) {
             return job;
         }
         assert!(Instant::now() < deadline, "job {id} still {} after {timeout:?}", job["state"]);
-        std::thread::sleep(Duration::from_millis(100));
+        std::thread::sleep(Duration::from_millis(25));
     }
+}
+
+/// The built-in sample archive, written by `scanforge sample`.
+pub fn sample_archive(out: &Path) {
+    let made = Command::new(BIN).arg("sample").arg("--out").arg(out).output().expect("scanforge sample");
+    assert!(made.status.success());
 }
 
 /// One `bmesh` line of `bun.conf`.

@@ -222,10 +222,18 @@ impl Workers {
 
     fn end(&self, lease: &Lease, outcome: Result<(), QueueError>) {
         match outcome {
-            Ok(()) => tracing::info!(job = %lease.job.id, "job ended"),
-            Err(e) => {
-                tracing::warn!(job = %lease.job.id, error = %e, "recording the job's end failed")
+            Ok(()) => {
+                tracing::info!(job = %lease.job.id, "attempt ended");
+                if let Some(notifier) = self.notifier.clone() {
+                    let (queue, id) = (self.queue.clone(), lease.job.id.clone());
+                    tokio::spawn(async move {
+                        if let Ok(Some(job)) = queue.get(&id).await {
+                            notifier.job_ended(job);
+                        }
+                    });
+                }
             }
+            Err(e) => tracing::warn!(job = %lease.job.id, error = %e, "recording the job's end failed"),
         }
     }
 }

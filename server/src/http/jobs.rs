@@ -4,11 +4,11 @@
 use super::upload::{IncomingFile, stream_to_file};
 use crate::AppState;
 use crate::auth::Tenant;
-use crate::error::{ApiError, ErrorBody};
+use crate::error::{ApiError, ApiQuery, ErrorBody};
 use crate::http::metrics::Counters;
 use axum::Json;
 use axum::body::Body;
-use axum::extract::{FromRequest, Multipart, Path, Query, Request, State};
+use axum::extract::{FromRequest, Multipart, Path, Request, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{IntoResponse, Response};
@@ -217,16 +217,20 @@ async fn create_job(
     };
     let declared =
         headers.get(header::CONTENT_LENGTH).and_then(|v| v.to_str().ok()).and_then(|v| v.parse::<u64>().ok());
-    if let Some(len) = declared.filter(|&l| l > state.limits.max_upload_bytes) {
-        return Err(ApiError::TooLarge {
+    let early = match declared.filter(|&l| l > state.limits.max_upload_bytes) {
+        Some(len) => Err(ApiError::TooLarge {
             message: format!(
                 "the upload ({len} bytes) is larger than the server's limit of {} bytes",
                 state.limits.max_upload_bytes
             ),
             details: vec![],
-        });
+        }),
+        None => check_disk(&state, declared.unwrap_or(0)),
+    };
+    if let Err(e) = early {
+        super::upload::discard(request.into_body().into_data_stream()).await;
+        return Err(e);
     }
-    check_disk(&state, declared.unwrap_or(0))?;
     let content_type =
         headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).unwrap_or("").to_ascii_lowercase();
     let max = state.limits.max_upload_bytes;
@@ -302,7 +306,7 @@ async fn read_multipart(state: &AppState, request: Request, max: u64) -> Result<
 async fn list_jobs(
     State(state): State<AppState>,
     Tenant(tenant): Tenant,
-    Query(q): Query<ListQuery>,
+    ApiQuery(q): ApiQuery<ListQuery>,
 ) -> Result<Json<JobList>, ApiError> {
     let job_state = match q.state.as_deref() {
         None => None,

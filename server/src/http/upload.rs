@@ -51,6 +51,7 @@ where
             .map_err(|e| ApiError::bad_request("upload_interrupted", format!("the upload was interrupted: {e}")))?;
         incoming.bytes += chunk.len() as u64;
         if incoming.bytes > max_bytes {
+            discard(body).await;
             return Err(ApiError::TooLarge {
                 message: format!("the upload is larger than the server's limit of {max_bytes} bytes"),
                 details: vec![],
@@ -63,4 +64,26 @@ where
         return Err(ApiError::bad_request("upload_empty", "the upload is empty; send a scan archive"));
     }
     Ok(incoming)
+}
+
+/// How much of a refused body is read and thrown away so the client, still sending, gets the
+/// error response instead of a reset connection. Past this the connection is simply closed.
+const DISCARD_BYTES: u64 = 8 << 20;
+const DISCARD_TIME: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// Reads and drops what is left of a refused body, within `DISCARD_BYTES` and `DISCARD_TIME`.
+pub async fn discard<S, E>(mut body: S)
+where
+    S: Stream<Item = Result<Bytes, E>> + Unpin,
+{
+    let mut seen = 0u64;
+    let _ = tokio::time::timeout(DISCARD_TIME, async {
+        while let Some(Ok(chunk)) = body.next().await {
+            seen += chunk.len() as u64;
+            if seen > DISCARD_BYTES {
+                break;
+            }
+        }
+    })
+    .await;
 }

@@ -7,7 +7,7 @@ use super::jobs::{Submission, accept, check_disk, job_response};
 use super::upload::IncomingFile;
 use crate::AppState;
 use crate::auth::Tenant;
-use crate::error::{ApiError, ErrorBody};
+use crate::error::{ApiError, ApiJson, ErrorBody};
 use axum::Json;
 use axum::extract::{Path, Request, State};
 use axum::http::{HeaderMap, StatusCode, header};
@@ -43,7 +43,7 @@ pub struct CreateUpload {
 async fn create_upload(
     State(state): State<AppState>,
     Tenant(tenant): Tenant,
-    Json(req): Json<CreateUpload>,
+    ApiJson(req): ApiJson<CreateUpload>,
 ) -> Result<(StatusCode, Json<Upload>), ApiError> {
     if req.total_bytes == 0 {
         return Err(ApiError::bad_request("upload_empty", "total_bytes must be positive"));
