@@ -133,7 +133,10 @@ fn limits_answer_413_and_the_disk_guard_507() {
 }
 
 /// A webhook receiver on loopback: answers each request with the next status, reports what it got.
-fn receiver(statuses: Vec<u16>) -> (String, std::sync::mpsc::Receiver<(Vec<(String, String)>, Vec<u8>)>) {
+/// Headers (lower-case names) and body of one request the receiver got.
+type Received = (Vec<(String, String)>, Vec<u8>);
+
+fn receiver(statuses: Vec<u16>) -> (String, std::sync::mpsc::Receiver<Received>) {
     let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
     let url = format!("http://{}/hook", listener.local_addr().expect("addr"));
     let (tx, rx) = std::sync::mpsc::channel();

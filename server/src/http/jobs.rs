@@ -210,6 +210,8 @@ async fn create_job(
                 )
             })?;
             if let Some(job) = state.queue.find_by_idempotency_key(&tenant, key).await? {
+                // Answered without the body; read it off so the client gets the answer.
+                super::upload::discard(request.into_body().into_data_stream()).await;
                 return job_response(StatusCode::OK, job);
             }
             Some(key.to_string())
