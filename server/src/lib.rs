@@ -3,7 +3,7 @@
 
 pub mod auth;
 pub mod error;
-mod housekeeping;
+pub mod housekeeping;
 pub mod http;
 
 pub use auth::AuthMode;
@@ -78,23 +78,18 @@ pub fn app(state: AppState) -> axum::Router {
         .merge(http::uploads::router())
         .merge(http::stages::router())
         .merge(http::health::router())
+        .merge(http::metrics::router())
         .split_for_parts();
-    let openapi = Arc::new(openapi);
-    api.route(
-        "/api/v1/openapi.json",
-        axum::routing::get(move || {
-            let doc = openapi.clone();
-            async move { axum::Json(doc.as_ref().clone()) }
-        }),
-    )
-    .route("/metrics", axum::routing::get(http::metrics::prometheus))
-    .merge(http::page::router())
-    .fallback(|| async { error::ApiError::NotFound("no such route".into()) })
-    // Every body-taking extractor is capped; the upload routes stream their bodies through
-    // `stream_to_file`, which applies the upload limit instead.
-    .layer(axum::extract::DefaultBodyLimit::max(state.limits.max_body_bytes))
-    .layer(tower_http::trace::TraceLayer::new_for_http())
-    .with_state(state)
+    // The rendered reference (Swagger UI, its assets vendored into the binary: no CDN at run
+    // time) also serves the document at /api/v1/openapi.json.
+    api.merge(utoipa_swagger_ui::SwaggerUi::new("/api/docs").url("/api/v1/openapi.json", openapi))
+        .merge(http::page::router())
+        .fallback(|| async { error::ApiError::NotFound("no such route".into()) })
+        // Every body-taking extractor is capped; the upload routes stream their bodies through
+        // `stream_to_file`, which applies the upload limit instead.
+        .layer(axum::extract::DefaultBodyLimit::max(state.limits.max_body_bytes))
+        .layer(tower_http::trace::TraceLayer::new_for_http())
+        .with_state(state)
 }
 
 /// `scanforge serve` options.
@@ -187,6 +182,25 @@ pub async fn serve(options: ServeOptions) -> anyhow::Result<()> {
     let _ = worker_task.await;
     let _ = sweeper.await;
     Ok(())
+}
+
+/// An `AppState` over a data directory (opened and migrated), for tests and embedding.
+pub async fn state_for(dir: &std::path::Path, auth: AuthMode, limits: ServerLimits) -> anyhow::Result<AppState> {
+    let opened = open_data_dir(dir).await?;
+    let notifier = Notifier::new(opened.queue.clone(), WebhookConfig::default());
+    Ok(AppState {
+        queue: opened.queue,
+        store: opened.store,
+        tokens: opened.tokens,
+        uploads: opened.uploads,
+        auth,
+        wake: Arc::new(Notify::new()),
+        limits,
+        data_dir: dir.to_path_buf(),
+        notifier,
+        allow_private_webhooks: false,
+        counters: Arc::default(),
+    })
 }
 
 /// The database, artifact store and token store of a data directory, opened and migrated.

@@ -22,6 +22,8 @@ impl Counters {
     }
 }
 
+/// Prometheus metrics: jobs by state, queue depth, stage durations, upload bytes.
+#[utoipa::path(get, path = "/metrics", tag = "health", responses((status = 200, description = "Prometheus text exposition", content_type = "text/plain")))]
 pub async fn prometheus(State(state): State<AppState>) -> impl IntoResponse {
     let mut out = String::new();
     let counts = state.queue.counts().await.unwrap_or_default();
@@ -59,4 +61,8 @@ pub async fn prometheus(State(state): State<AppState>) -> impl IntoResponse {
         c.uploads_refused.load(Ordering::Relaxed)
     );
     ([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], out)
+}
+
+pub fn router() -> utoipa_axum::router::OpenApiRouter<AppState> {
+    utoipa_axum::router::OpenApiRouter::new().routes(utoipa_axum::routes!(prometheus))
 }
