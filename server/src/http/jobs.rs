@@ -69,13 +69,29 @@ pub struct DeliveryList {
 }
 
 #[derive(Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct ListQuery {
     /// Only jobs in this state.
+    #[param(value_type = Option<JobState>)]
     pub state: Option<String>,
     /// Page size, 1–200 (default 50).
+    #[param(minimum = 1, maximum = 200)]
     pub limit: Option<u32>,
     /// `next_cursor` of the previous page.
     pub cursor: Option<String>,
+}
+
+/// The multipart form of `POST /api/v1/jobs`.
+#[derive(utoipa::ToSchema)]
+#[allow(dead_code)] // Documents the form; the handler streams the parts itself.
+pub struct JobForm {
+    /// The scan archive (zip with `manifest.json`).
+    #[schema(value_type = String, format = Binary)]
+    archive: Vec<u8>,
+    /// The pipeline configuration, JSON (see `GET /api/v1/stages`).
+    config: Option<String>,
+    /// Where to POST the job resource when it ends.
+    webhook_url: Option<String>,
 }
 
 /// What a new job is made of, however it was uploaded.
@@ -182,7 +198,7 @@ pub(crate) fn job_response(status: StatusCode, job: Job) -> Result<Response, Api
 /// is listed in the error. With an `Idempotency-Key` header, a retried request answers with the
 /// job the first one created (200) instead of creating another.
 #[utoipa::path(post, path = "/api/v1/jobs", tag = "jobs",
-    request_body(content = Vec<u8>, content_type = "multipart/form-data", description = "multipart with an `archive` file part and optional `config` (JSON) and `webhook_url` parts; or the archive itself as the body with Content-Type application/zip"),
+    request_body(content = JobForm, content_type = "multipart/form-data", description = "multipart with an `archive` file part and optional `config` (JSON) and `webhook_url` parts; or the archive itself as the body with Content-Type application/zip"),
     params(("Idempotency-Key" = Option<String>, Header, description = "makes retries of this request safe")),
     responses(
         (status = 202, description = "queued", body = JobResource, headers(("Location" = String, description = "the job's URL"))),
@@ -441,8 +457,8 @@ async fn list_deliveries(
 #[utoipa::path(get, path = "/api/v1/jobs/{id}/artifacts/{name}", tag = "jobs",
     params(("id" = String, Path, description = "job id"), ("name" = String, Path, description = "artifact name, e.g. fused.ply"),
            ("Range" = Option<String>, Header, description = "one byte range, e.g. bytes=0-1023")),
-    responses((status = 200, description = "the file", content_type = "application/octet-stream"),
-              (status = 206, description = "the requested range", content_type = "application/octet-stream"),
+    responses((status = 200, description = "the file", content(("application/ply"), ("application/json"), ("model/gltf-binary"), ("application/vnd.laszip"), ("text/plain"), ("application/octet-stream"))),
+              (status = 206, description = "the requested range", content(("application/ply"), ("application/json"), ("model/gltf-binary"), ("application/vnd.laszip"), ("text/plain"), ("application/octet-stream"))),
               (status = 304, description = "unchanged since the given ETag"),
               (status = 404, body = ErrorBody), (status = 416, body = ErrorBody)))]
 async fn get_artifact(

@@ -25,10 +25,15 @@ pub fn router() -> OpenApiRouter<AppState> {
     OpenApiRouter::new().routes(routes!(create_upload)).merge(chunks).routes(routes!(commit_upload))
 }
 
+/// The largest size a client may announce (2^53 − 1, exact in every JSON parser); the server's
+/// own upload limit is usually far below and answers 413.
+const MAX_TOTAL_BYTES: u64 = (1 << 53) - 1;
+
 #[derive(Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CreateUpload {
     /// The archive's size in bytes.
+    #[schema(minimum = 1, maximum = 9007199254740991_u64)]
     pub total_bytes: u64,
     pub file_name: Option<String>,
     /// The job's pipeline configuration.
@@ -39,14 +44,17 @@ pub struct CreateUpload {
 
 /// Start a resumable upload.
 #[utoipa::path(post, path = "/api/v1/uploads", tag = "uploads", request_body = CreateUpload,
-    responses((status = 201, body = Upload), (status = 400, body = ErrorBody), (status = 413, body = ErrorBody), (status = 429, description = "too many open uploads", body = ErrorBody), (status = 507, body = ErrorBody)))]
+    responses((status = 201, body = Upload), (status = 400, body = ErrorBody), (status = 413, body = ErrorBody), (status = 415, description = "the body is not JSON", body = ErrorBody), (status = 507, body = ErrorBody)))]
 async fn create_upload(
     State(state): State<AppState>,
     Tenant(tenant): Tenant,
     ApiJson(req): ApiJson<CreateUpload>,
 ) -> Result<(StatusCode, Json<Upload>), ApiError> {
-    if req.total_bytes == 0 {
-        return Err(ApiError::bad_request("upload_empty", "total_bytes must be positive"));
+    if req.total_bytes == 0 || req.total_bytes > MAX_TOTAL_BYTES {
+        return Err(ApiError::bad_request(
+            "total_bytes_invalid",
+            format!("total_bytes must be from 1 to {MAX_TOTAL_BYTES}"),
+        ));
     }
     if req.total_bytes > state.limits.max_upload_bytes {
         return Err(ApiError::TooLarge {
@@ -64,9 +72,19 @@ async fn create_upload(
             format!("{} uploads are already open; commit or let them expire", state.limits.max_open_uploads),
         ));
     }
+    // Checked now, not at commit: a client should not send gigabytes to learn its config is wrong.
     let mut config = req.config.unwrap_or_else(|| serde_json::json!({}));
-    if let (Some(url), Some(obj)) = (req.webhook_url, config.as_object_mut()) {
-        obj.insert("webhook_url".into(), url.into());
+    serde_json::from_value::<scanforge_pipeline::PipelineConfig>(config.clone())
+        .map_err(|e| e.to_string())
+        .and_then(|c| c.validate().map_err(|e| e.to_string()))
+        .map_err(|e| ApiError::bad_request("config_invalid", format!("invalid configuration: {e}")))?;
+    if let Some(url) = req.webhook_url {
+        scanforge_worker::webhook::check_url(&url, state.allow_private_webhooks)
+            .await
+            .map_err(|e| ApiError::bad_request("webhook_invalid", e))?;
+        if let Some(obj) = config.as_object_mut() {
+            obj.insert("webhook_url".into(), url.into());
+        }
     }
     let upload = state.uploads.create(&tenant, req.total_bytes, req.file_name.as_deref(), &config).await?;
     let path = state.store.upload_path(&upload.id)?;
