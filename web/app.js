@@ -5,6 +5,24 @@
 const api = "/api/v1";
 let selected = null;
 
+// A bearer token, when the server requires one (kept in this browser only).
+function authHeaders() {
+  const token = localStorage.getItem("scanforge-token");
+  return token ? { Authorization: `Bearer ${token}` } : {};
+}
+
+async function apiFetch(path) {
+  const res = await fetch(path, { headers: authHeaders() });
+  document.getElementById("token-form").hidden = res.status !== 401;
+  return res;
+}
+
+document.getElementById("token-form").addEventListener("submit", (event) => {
+  event.preventDefault();
+  localStorage.setItem("scanforge-token", document.getElementById("token").value.trim());
+  refreshJobs();
+});
+
 function el(tag, attrs = {}, ...children) {
   const node = document.createElement(tag);
   for (const [k, v] of Object.entries(attrs)) node.setAttribute(k, v);
@@ -21,7 +39,8 @@ function describeError(body, status) {
 
 async function refreshJobs() {
   try {
-    const res = await fetch(`${api}/jobs?limit=50`);
+    const res = await apiFetch(`${api}/jobs?limit=50`);
+    if (!res.ok) return;
     const body = await res.json();
     const rows = document.getElementById("job-rows");
     rows.replaceChildren();
@@ -45,7 +64,7 @@ async function refreshJobs() {
 
 async function showJob(id, scroll = true) {
   selected = id;
-  const res = await fetch(`${api}/jobs/${id}`);
+  const res = await apiFetch(`${api}/jobs/${id}`);
   if (!res.ok) return;
   const job = await res.json();
   const detail = document.getElementById("detail");
@@ -63,7 +82,7 @@ async function showJob(id, scroll = true) {
   const stages = document.getElementById("detail-stages");
   const accuracy = document.getElementById("detail-accuracy");
   if (job.state === "succeeded") {
-    const m = await (await fetch(`${api}/jobs/${id}/metrics`)).json();
+    const m = await (await apiFetch(`${api}/jobs/${id}/metrics`)).json();
     stages.replaceChildren(...m.stages.map((s) => el("tr", {},
       el("td", {}, s.name), el("td", {}, s.seconds.toFixed(3)), el("td", {}, s.points_in.toLocaleString()), el("td", {}, s.points_out.toLocaleString()))));
     const g = m.ground_truth;
@@ -98,6 +117,7 @@ document.getElementById("upload-form").addEventListener("submit", (event) => {
   // XMLHttpRequest, not fetch: only it reports upload progress.
   const xhr = new XMLHttpRequest();
   xhr.open("POST", `${api}/jobs`);
+  for (const [k, v] of Object.entries(authHeaders())) xhr.setRequestHeader(k, v);
   xhr.upload.onprogress = (e) => { if (e.lengthComputable) bar.value = e.loaded / e.total; };
   xhr.onload = () => {
     bar.hidden = true;
