@@ -107,6 +107,10 @@ enum Auth {
 
 #[derive(clap::Args)]
 struct WorkerArgs {
+    /// Bytes one job's archive may decompress to in all: the bound on a job's input memory
+    /// (a cloud is read whole; its decoded points take about 1.3× its PLY size).
+    #[arg(long, default_value_t = scanforge_formats::Limits::default().max_total_bytes)]
+    max_archive_bytes: u64,
     /// On shutdown, how long a running job may go on before it is cancelled and released.
     #[arg(long, default_value = "10s", value_parser = humantime::parse_duration)]
     shutdown_grace: Duration,
@@ -197,8 +201,14 @@ fn run(cli: Cli) -> Result<()> {
                 Auth::Auto if addr.ip().is_loopback() => scanforge_server::AuthMode::Off,
                 Auth::Auto => scanforge_server::AuthMode::Required,
             };
-            let limits =
-                scanforge_server::ServerLimits { max_upload_bytes, min_free_bytes, max_attempts, ..Default::default() };
+            let archive = scanforge_formats::Limits { max_total_bytes: run.max_archive_bytes, ..Default::default() };
+            let limits = scanforge_server::ServerLimits {
+                max_upload_bytes,
+                min_free_bytes,
+                max_attempts,
+                archive,
+                ..Default::default()
+            };
             let options = scanforge_server::ServeOptions {
                 addr,
                 data_dir,
@@ -218,6 +228,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Worker { data_dir, workers, run, hooks } => {
             let config = scanforge_worker::pool::WorkerConfig {
                 workers,
+                limits: scanforge_formats::Limits { max_total_bytes: run.max_archive_bytes, ..Default::default() },
                 lease: run.lease,
                 shutdown_grace: run.shutdown_grace,
                 threads_per_job: run.threads_per_job,
