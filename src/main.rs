@@ -46,6 +46,9 @@ enum Command {
         /// Finished jobs and their files are deleted this long after they ended.
         #[arg(long, default_value = "30days", value_parser = humantime::parse_duration)]
         retention: Duration,
+        /// The viser web client to serve at /viewer/{job_id}/ (fetched by scripts/fetch-viser-client).
+        #[arg(long, default_value = scanforge_server::DEFAULT_VISER_CLIENT)]
+        viser_client: PathBuf,
         /// Resumable uploads not touched for this long are deleted.
         #[arg(long, default_value = "24h", value_parser = humantime::parse_duration)]
         upload_expiry: Duration,
@@ -192,6 +195,7 @@ fn run(cli: Cli) -> Result<()> {
             max_attempts,
             retention,
             upload_expiry,
+            viser_client,
             run,
             hooks,
         } => {
@@ -222,6 +226,7 @@ fn run(cli: Cli) -> Result<()> {
                 shutdown_grace: run.shutdown_grace,
                 threads_per_job: run.threads_per_job,
                 lease: run.lease,
+                viser_client,
             };
             runtime()?.block_on(scanforge_server::serve(options))
         }

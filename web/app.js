@@ -19,7 +19,10 @@ async function apiFetch(path) {
 
 document.getElementById("token-form").addEventListener("submit", (event) => {
   event.preventDefault();
-  localStorage.setItem("scanforge-token", document.getElementById("token").value.trim());
+  const token = document.getElementById("token").value.trim();
+  localStorage.setItem("scanforge-token", token);
+  // For the viewer's websocket and download links, which cannot carry a header (GET only).
+  document.cookie = `scanforge_token=${encodeURIComponent(token)}; path=/; SameSite=Strict`;
   refreshJobs();
 });
 
@@ -56,10 +59,56 @@ async function refreshJobs() {
       row.addEventListener("click", () => showJob(job.id));
       rows.append(row);
     }
+    for (const job of body.jobs) follow(job);
     if (selected) showJob(selected, false);
   } catch (err) {
     console.error("refreshing jobs failed", err);
   }
+}
+
+// Live state and stage progress of unfinished jobs, from their server-sent events.
+const following = new Map();
+function follow(job) {
+  if (["succeeded", "failed", "cancelled"].includes(job.state) || following.has(job.id)) return;
+  const events = new EventSource(`${api}/jobs/${job.id}/events`);
+  following.set(job.id, events);
+  events.addEventListener("job", (e) => {
+    const j = JSON.parse(e.data);
+    const row = document.querySelector(`tr.job[data-id="${j.id}"]`);
+    if (row) {
+      row.dataset.state = j.state;
+      row.children[2].textContent = j.state;
+      row.children[2].className = `state state-${j.state}`;
+      row.children[3].textContent = j.stage || "—";
+      row.children[4].firstChild.value = j.progress;
+    }
+    if (selected === j.id) showJob(j.id, false);
+  });
+  events.addEventListener("end", () => { events.close(); following.delete(job.id); refreshJobs(); });
+  events.onerror = () => { events.close(); following.delete(job.id); };
+}
+
+/// A horizontal bar chart as inline SVG: rows of [label, value, text].
+function barChart(rows) {
+  const max = Math.max(...rows.map((r) => r[1]), 1e-9);
+  const ns = "http://www.w3.org/2000/svg";
+  const svg = document.createElementNS(ns, "svg");
+  const h = 22 * rows.length + 4;
+  svg.setAttribute("class", "chart");
+  svg.setAttribute("viewBox", `0 0 640 ${h}`);
+  svg.setAttribute("width", "100%");
+  rows.forEach(([label, value, text], i) => {
+    const y = 4 + 22 * i;
+    const t = document.createElementNS(ns, "text");
+    t.setAttribute("x", 0); t.setAttribute("y", y + 14); t.textContent = label;
+    const r = document.createElementNS(ns, "rect");
+    r.setAttribute("x", 110); r.setAttribute("y", y); r.setAttribute("height", 16);
+    r.setAttribute("width", Math.max(1, (value / max) * 420));
+    const v = document.createElementNS(ns, "text");
+    v.setAttribute("x", 116 + Math.max(1, (value / max) * 420)); v.setAttribute("y", y + 14); v.textContent = text;
+    svg.append(t, r, v);
+  });
+  return svg;
 }
 
 async function showJob(id, scroll = true) {
@@ -81,8 +130,20 @@ async function showJob(id, scroll = true) {
   }
   const stages = document.getElementById("detail-stages");
   const accuracy = document.getElementById("detail-accuracy");
+  const viewer = document.getElementById("detail-viewer");
+  const link = document.getElementById("detail-viewer-link");
+  const src = `/viewer/${id}/`;
+  if (viewer.dataset.job !== id) {
+    viewer.dataset.job = id;
+    viewer.src = src;
+  }
+  viewer.hidden = false;
+  link.href = src;
+  link.hidden = false;
   if (job.state === "succeeded") {
     const m = await (await apiFetch(`${api}/jobs/${id}/metrics`)).json();
+    document.getElementById("detail-chart").replaceChildren(
+      barChart(m.stages.map((s) => [s.name, s.seconds, `${s.seconds.toFixed(3)} s`])));
     stages.replaceChildren(...m.stages.map((s) => el("tr", {},
       el("td", {}, s.name), el("td", {}, s.seconds.toFixed(3)), el("td", {}, s.points_in.toLocaleString()), el("td", {}, s.points_out.toLocaleString()))));
     const g = m.ground_truth;
@@ -96,11 +157,24 @@ async function showJob(id, scroll = true) {
         el("tr", {}, el("th", {}, "Within 1 / 5 / 10 mm"), el("td", {}, `${pct(g.within_1mm)} / ${pct(g.within_5mm)} / ${pct(g.within_10mm)}`)))));
     }
   } else {
+    document.getElementById("detail-chart").replaceChildren();
     stages.replaceChildren(...job.stages.map((s) => el("tr", {},
       el("td", {}, s.name), el("td", {}, s.state === "pending" ? "—" : s.seconds.toFixed(2)), el("td", { colspan: 2 }, s.state))));
   }
   if (scroll) detail.scrollIntoView({ behavior: "smooth" });
 }
+
+const zone = document.getElementById("drop-zone");
+const input = document.getElementById("archive");
+const showChosen = () => { document.getElementById("chosen").textContent = input.files[0] ? input.files[0].name : ""; };
+input.addEventListener("change", showChosen);
+zone.addEventListener("dragover", (e) => { e.preventDefault(); zone.classList.add("over"); });
+zone.addEventListener("dragleave", () => zone.classList.remove("over"));
+zone.addEventListener("drop", (e) => {
+  e.preventDefault();
+  zone.classList.remove("over");
+  if (e.dataTransfer.files.length) { input.files = e.dataTransfer.files; showChosen(); }
+});
 
 document.getElementById("upload-form").addEventListener("submit", (event) => {
   event.preventDefault();
@@ -138,4 +212,5 @@ document.getElementById("upload-form").addEventListener("submit", (event) => {
 });
 
 refreshJobs();
-setInterval(refreshJobs, 2000);
+// New jobs from other clients; running ones update live through their events.
+setInterval(refreshJobs, 5000);

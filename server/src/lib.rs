@@ -5,6 +5,7 @@ pub mod auth;
 pub mod error;
 pub mod housekeeping;
 pub mod http;
+pub mod viser;
 
 pub use auth::AuthMode;
 
@@ -65,6 +66,9 @@ pub struct AppState {
     pub notifier: Arc<Notifier>,
     pub allow_private_webhooks: bool,
     pub counters: Arc<http::metrics::Counters>,
+    pub viewers: Arc<viser::job_scene::Viewers>,
+    /// The viser web client (`index.html`), when installed.
+    pub viser_client: Option<Arc<Vec<u8>>>,
 }
 
 #[derive(OpenApi)]
@@ -84,6 +88,7 @@ pub fn app(state: AppState) -> axum::Router {
     // time) also serves the document at /api/v1/openapi.json.
     api.merge(utoipa_swagger_ui::SwaggerUi::new("/api/docs").url("/api/v1/openapi.json", openapi))
         .merge(http::page::router())
+        .merge(viser::routes::router())
         .fallback(|| async { error::ApiError::NotFound("no such route".into()) })
         // Every body-taking extractor is capped; the upload routes stream their bodies through
         // `stream_to_file`, which applies the upload limit instead.
@@ -110,6 +115,21 @@ pub struct ServeOptions {
     pub shutdown_grace: std::time::Duration,
     pub threads_per_job: usize,
     pub lease: std::time::Duration,
+    /// The viser web client's `index.html` (fetched by `scripts/fetch-viser-client`).
+    pub viser_client: PathBuf,
+}
+
+/// Where `scripts/fetch-viser-client` puts the viewer's web client.
+pub const DEFAULT_VISER_CLIENT: &str = "web/vendor/viser/index.html";
+
+fn load_viser_client(path: &std::path::Path) -> Option<Arc<Vec<u8>>> {
+    match std::fs::read(path) {
+        Ok(bytes) => Some(Arc::new(bytes)),
+        Err(e) => {
+            tracing::warn!(path = %path.display(), error = %e, "no viser web client: /viewer/ answers 503 (run scripts/fetch-viser-client)");
+            None
+        }
+    }
 }
 
 /// Runs the server and its in-process workers until SIGTERM or Ctrl-C. Prints
@@ -150,6 +170,8 @@ pub async fn serve(options: ServeOptions) -> anyhow::Result<()> {
         notifier: notifier.clone(),
         allow_private_webhooks: options.webhooks.allow_private,
         counters: Arc::default(),
+        viewers: Arc::default(),
+        viser_client: load_viser_client(&options.viser_client),
     };
     if options.sample {
         enqueue_sample(&state).await?;
@@ -200,6 +222,8 @@ pub async fn state_for(dir: &std::path::Path, auth: AuthMode, limits: ServerLimi
         notifier,
         allow_private_webhooks: false,
         counters: Arc::default(),
+        viewers: Arc::default(),
+        viser_client: load_viser_client(std::path::Path::new(DEFAULT_VISER_CLIENT)),
     })
 }
 

@@ -31,6 +31,8 @@ impl Server {
         let mut child = Command::new(BIN)
             .args(["serve", "--addr", "127.0.0.1:0", "--data-dir"])
             .arg(data_dir)
+            .arg("--viser-client")
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("web/vendor/viser/index.html"))
             .args(args)
             .env("RUST_LOG", "warn")
             .stdout(Stdio::piped())

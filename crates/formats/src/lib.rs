@@ -5,6 +5,7 @@
 mod archive;
 mod detect;
 mod error;
+pub mod glb;
 pub mod inspect;
 mod limits;
 mod load;

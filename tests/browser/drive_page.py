@@ -1,0 +1,41 @@
+"""Drives the scanforge page in headless Chromium over the DevTools protocol, as a person would:
+choose an archive in the upload form, submit it, wait for the job row to reach `succeeded`, open
+the job (which embeds the viewer), and take a screenshot.
+
+Usage: drive_page.py BASE_URL ARCHIVE OUT_PNG
+Prints one JSON line: {"job": id, "state": ..., "viewer": [x, y, w, h], "viewer_src": ...}.
+Needs `websockets` (PyPI) and Debian's chromium.
+"""
+import asyncio, json, os, sys
+
+from cdp import browser
+
+
+async def main(base, archive, out_png):
+    async with browser(1280, 1600) as page:
+        await page.call("Page.navigate", url=base + "/")
+        await page.until("document.readyState === 'complete' && !!document.getElementById('upload-form')", 30, "the page")
+        root = await page.call("DOM.getDocument")
+        node = await page.call("DOM.querySelector", nodeId=root["root"]["nodeId"], selector="#archive")
+        await page.call("DOM.setFileInputFiles", nodeId=node["nodeId"], files=[os.path.abspath(archive)])
+        await page.js("document.getElementById('archive').dispatchEvent(new Event('change'))")
+        await page.js("document.getElementById('upload-form').requestSubmit()")
+        status = await page.until(
+            "(t => t.startsWith('Queued job') ? t : null)(document.getElementById('upload-status').textContent)", 60, "the upload")
+        job = status.split()[2].rstrip(".")
+        state = await page.until(
+            f"(r => r && r.dataset.state === 'succeeded' ? r.dataset.state : null)(document.querySelector('tr.job[data-id=\"{job}\"]'))",
+            180, "the job to succeed")
+        await page.js(f"document.querySelector('tr.job[data-id=\"{job}\"]').click()")
+        src = await page.until("(f => f && !f.hidden && f.getAttribute('src'))(document.getElementById('detail-viewer'))", 30, "the viewer")
+        await page.js("document.getElementById('detail-viewer').scrollIntoView()")
+        await page.until("(f => f.contentDocument && f.contentDocument.querySelector('canvas') !== null)(document.getElementById('detail-viewer'))", 60, "the viewer's canvas")
+        png = await page.stable_screenshot()
+        rect = await page.js("(r => [r.x, r.y, r.width, r.height])(document.getElementById('detail-viewer').getBoundingClientRect())")
+        with open(out_png, "wb") as f:
+            f.write(png)
+        print(json.dumps({"job": job, "state": state, "viewer": rect, "viewer_src": src}), flush=True)
+
+
+if __name__ == "__main__":
+    asyncio.run(main(*sys.argv[1:4]))

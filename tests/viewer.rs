@@ -1,0 +1,237 @@
+//! The viewer: our websocket speaks viser 1.1.1 as the real server does (checked with the
+//! reference `dump_client.py` against the real server's dump), and the official client renders
+//! our scenes in headless Chromium; the page uploads an archive and opens its viewer.
+//! Needs Debian's chromium, `pip install websockets msgpack zstandard numpy` and
+//! `scripts/fetch-viser-client` (`.ci/run` does all three).
+
+mod common;
+
+use common::*;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+fn finished_job(server: &Server, archive: &Path) -> String {
+    let (status, job) = upload(server, archive, None);
+    assert_eq!(status, 202, "{job}");
+    let id = job["id"].as_str().expect("id").to_string();
+    assert_eq!(wait_for_job(server, &id, Duration::from_secs(300))["state"], "succeeded");
+    id
+}
+
+/// Message type → key list, and for some types their `props` keys, from a dump_client.py dump.
+fn kinds(dump: &str) -> (BTreeMap<String, String>, BTreeMap<String, Vec<String>>, Vec<String>) {
+    let mut keys = BTreeMap::new();
+    let mut props = BTreeMap::new();
+    let mut dtypes = Vec::new();
+    let mut current = String::new();
+    for line in dump.lines() {
+        let t = line.trim();
+        if let Some(rest) = t.split_once("] type=").map(|(_, r)| r) {
+            let (kind, k) = rest.split_once("  keys=").unwrap_or((rest, ""));
+            current = kind.to_string();
+            keys.insert(current.clone(), k.to_string());
+        } else if let Some(body) = t.strip_prefix("props = {") {
+            if ["PointCloudMessage", "GlbMessage", "FrameMessage"].contains(&current.as_str()) {
+                let names: Vec<String> = body
+                    .split(", ")
+                    .filter_map(|part| part.split_once(": ").map(|(k, _)| k.to_string()))
+                    .filter(|k| k.chars().all(|c| c.is_ascii_lowercase() || c == '_') && !k.is_empty())
+                    .collect();
+                props.entry(current.clone()).or_insert(names);
+            }
+            for piece in body.split("dtype=").skip(1) {
+                dtypes.push(format!("{current}:{}", piece.split_whitespace().next().unwrap_or("")));
+            }
+        }
+    }
+    (keys, props, dtypes)
+}
+
+#[test]
+fn the_websocket_speaks_viser_1_1_1_like_the_real_server() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let archive = tmp.path().join("bunny.zip");
+    bunny_archive(&archive);
+    let server = Server::start(&tmp.path().join("data"), 1);
+    let id = finished_job(&server, &archive);
+    let ws = server.url(&format!("/viewer/{id}")).replace("http://", "ws://");
+    let out = tmp.path().join("ours.txt");
+    let run = Command::new("python3")
+        .arg(data_dir().join("../viser/dump_client.py"))
+        .args([ws.as_str(), "1.5"])
+        .arg(tmp.path().join("raw"))
+        .arg(&out)
+        .output()
+        .expect("python3 dump_client.py");
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let ours = std::fs::read_to_string(&out).expect("our dump");
+    let real = std::fs::read_to_string(data_dir().join("../viser/viser-dump.txt")).expect("the real dump");
+
+    // The handshake probes end exactly as with the real server.
+    for probe in [
+        "closed by server: code=1002 reason='Version mismatch. Client: unknown, Server: 1.1.1'",
+        "closed by server: code=1002 reason='Version mismatch. Client: 1.0.0, Server: 1.1.1'",
+        "accepted Sec-WebSocket-Protocol='viser-v1.1.1'",
+    ] {
+        assert!(ours.contains(probe) && real.contains(probe), "{probe}");
+    }
+    let (our_keys, our_props, our_dtypes) = kinds(&ours);
+    let (real_keys, real_props, real_dtypes) = kinds(&real);
+    for kind in [
+        "FrameMessage",
+        "PointCloudMessage",
+        "GlbMessage",
+        "SetOrientationMessage",
+        "SetSceneNodeVisibilityMessage",
+        "SetCameraPositionMessage",
+        "SetCameraLookAtMessage",
+        "GuiMarkdownMessage",
+        "ReplayDoneMessage",
+    ] {
+        assert!(our_keys.contains_key(kind), "we send {kind}");
+        assert_eq!(our_keys[kind], real_keys[kind], "{kind} keys");
+    }
+    for kind in ["FrameMessage", "PointCloudMessage", "GlbMessage"] {
+        assert_eq!(our_props[kind], real_props[kind], "{kind} props");
+    }
+    // Colours are u8 as in the real dump; points are f32 where viser defaults to f16 (the
+    // protocol note: the client takes the precision from the dtype; f16 would cost the bunny's
+    // sub-millimetre detail), and our `precision` says so.
+    assert!(
+        our_dtypes.contains(&"PointCloudMessage:|u1".to_string())
+            && real_dtypes.contains(&"PointCloudMessage:|u1".to_string())
+    );
+    assert!(our_dtypes.contains(&"PointCloudMessage:<f4".to_string()), "{our_dtypes:?}");
+    assert!(ours.contains("precision: 'float32'") && !ours.contains("precision: 'float16'"));
+    assert!(ours.contains("glb_data: <bin") && ours.contains("head=b'glTF\\x02"), "a GLB travels inline");
+    assert!(ours.contains("_markdown: '**Job**"), "the metrics panel");
+    server.stop();
+}
+
+/// A stable screenshot of `url` in headless Chromium (also copied to `$SCANFORGE_SCREENSHOTS`).
+fn screenshot(url: &str, out: &Path) {
+    let run = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/browser/shoot.py"))
+        .arg(url)
+        .arg(out)
+        .output()
+        .expect("python3 shoot.py");
+    assert!(run.status.success() && out.exists(), "{}", String::from_utf8_lossy(&run.stderr));
+    keep_screenshot(out);
+}
+
+fn keep_screenshot(shot: &Path) {
+    if let Ok(dir) = std::env::var("SCANFORGE_SCREENSHOTS") {
+        std::fs::create_dir_all(&dir).expect("screenshot dir");
+        let name = shot.file_name().expect("name").to_string_lossy();
+        std::fs::copy(shot, Path::new(&dir).join(format!("viewer-{name}"))).expect("copy");
+    }
+}
+
+/// Pixels in the region (fractions of the picture) that are clearly coloured (not white, grey or
+/// black), and those of the mesh's pink (its colour when it has none of its own) as lit.
+fn coloured_pixels(png_path: &Path, region: [f64; 4]) -> (usize, usize) {
+    let decoder = png::Decoder::new(std::fs::File::open(png_path).expect("png"));
+    let mut reader = decoder.read_info().expect("png header");
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).expect("png frame");
+    let channels = info.color_type.samples();
+    let (w, h) = (info.width as usize, info.height as usize);
+    let (x0, y0, x1, y1) = (
+        (region[0] * w as f64) as usize,
+        (region[1] * h as f64) as usize,
+        (region[2] * w as f64) as usize,
+        (region[3] * h as f64) as usize,
+    );
+    let (mut coloured, mut golden) = (0, 0);
+    for y in y0..y1.min(h) {
+        for x in x0..x1.min(w) {
+            let i = (y * w + x) * channels;
+            let (r, g, b) = (buf[i] as i32, buf[i + 1] as i32, buf[i + 2] as i32);
+            if r.max(g).max(b) - r.min(g).min(b) > 40 {
+                coloured += 1;
+            }
+            if r > 170 && r - g > 60 && b > 90 && b < r {
+                golden += 1;
+            }
+        }
+    }
+    (coloured, golden)
+}
+
+const CENTRE: [f64; 4] = [0.3, 0.25, 0.7, 0.85];
+
+#[test]
+fn the_real_client_renders_bunny_and_sample_scenes_and_nothing_without_a_job() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let (bunny, sample) = (tmp.path().join("bunny.zip"), tmp.path().join("sample.zip"));
+    bunny_archive(&bunny);
+    sample_archive(&sample);
+    let server = Server::start(&tmp.path().join("data"), 1);
+    let bunny_id = finished_job(&server, &bunny);
+    let sample_id = finished_job(&server, &sample);
+
+    let shot = tmp.path().join("bunny.png");
+    screenshot(&server.url(&format!("/viewer/{bunny_id}/")), &shot);
+    let (coloured, golden) = coloured_pixels(&shot, CENTRE);
+    eprintln!("bunny viewer: {coloured} coloured pixels, {golden} of the mesh's pink");
+    assert!(golden > 1_000, "the ground-truth mesh shows ({golden} pink pixels)");
+    assert!(coloured > 5_000, "the geometry shows ({coloured} coloured pixels)");
+
+    let shot = tmp.path().join("sample.png");
+    screenshot(&server.url(&format!("/viewer/{sample_id}/")), &shot);
+    let (coloured, _) = coloured_pixels(&shot, CENTRE);
+    eprintln!("sample viewer: {coloured} coloured pixels");
+    assert!(coloured > 5_000, "the room's furniture shows ({coloured} coloured pixels)");
+
+    // Negative control: a job that does not exist renders nothing.
+    let shot = tmp.path().join("none.png");
+    screenshot(&server.url("/viewer/00000000-0000-0000-0000-000000000000/"), &shot);
+    let (coloured, golden) = coloured_pixels(&shot, CENTRE);
+    assert!(coloured < 50 && golden == 0, "no job, no geometry ({coloured}, {golden})");
+    server.stop();
+}
+
+#[test]
+fn the_page_uploads_an_archive_sees_it_succeed_and_opens_its_viewer() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let sample = tmp.path().join("room.zip");
+    sample_archive(&sample);
+    let server = Server::start(&tmp.path().join("data"), 1);
+    let shot = tmp.path().join("page.png");
+    let run = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/browser/drive_page.py"))
+        .arg(&server.base)
+        .arg(&sample)
+        .arg(&shot)
+        .output()
+        .expect("python3 drive_page.py");
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let result: serde_json::Value = serde_json::from_slice(&run.stdout).expect("the driver's JSON line");
+    keep_screenshot(&shot);
+    assert_eq!(result["state"], "succeeded");
+    let job = result["job"].as_str().expect("job id");
+    assert_eq!(result["viewer_src"], format!("/viewer/{job}/"));
+    // The job really exists and came from the form: same bytes as the file chosen.
+    let resource: serde_json::Value =
+        client().get(server.url(&format!("/api/v1/jobs/{job}"))).send().expect("job").json().expect("json");
+    assert_eq!(resource["input_name"], "room.zip");
+    assert_eq!(resource["input_bytes"], std::fs::metadata(&sample).expect("size").len());
+    // The embedded viewer shows geometry.
+    let rect: Vec<f64> = result["viewer"].as_array().expect("rect").iter().filter_map(|v| v.as_f64()).collect();
+    let decoder = png::Decoder::new(std::fs::File::open(&shot).expect("png"));
+    let info = decoder.read_info().expect("png").info().clone();
+    let (w, h) = (info.width as f64, info.height as f64);
+    let region = [
+        rect[0] / w + 0.05,
+        rect[1] / h + 0.05,
+        ((rect[0] + rect[2] * 0.7) / w).min(1.0),
+        ((rect[1] + rect[3] * 0.95) / h).min(1.0),
+    ];
+    let (coloured, _) = coloured_pixels(&shot, region);
+    eprintln!("page: job {job}, embedded viewer {coloured} coloured pixels");
+    assert!(coloured > 3_000, "the embedded viewer shows the room ({coloured})");
+    server.stop();
+}
