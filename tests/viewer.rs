@@ -235,3 +235,44 @@ fn the_page_uploads_an_archive_sees_it_succeed_and_opens_its_viewer() {
     assert!(coloured > 3_000, "the embedded viewer shows the room ({coloured})");
     server.stop();
 }
+
+#[test]
+fn an_open_viewer_follows_a_job_run_by_another_process() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let sample = tmp.path().join("room.zip");
+    sample_archive(&sample);
+    let data = tmp.path().join("data");
+    let server = Server::start(&data, 0);
+    let (_, job) = upload(&server, &sample, None);
+    let id = job["id"].as_str().expect("id").to_string();
+    let ws = server.url(&format!("/viewer/{id}")).replace("http://", "ws://");
+    let out = tmp.path().join("live.txt");
+    let mut dump = Command::new("python3")
+        .arg(data_dir().join("../viser/dump_client.py"))
+        .args([ws.as_str(), "8"])
+        .arg(tmp.path().join("raw"))
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .expect("dump_client.py");
+    // Once the viewer has its first frame, a separate worker runs the job.
+    let first = tmp.path().join("raw");
+    for _ in 0..200 {
+        if std::fs::read_dir(&first).map(|d| d.count() > 0).unwrap_or(false) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(25));
+    }
+    let mut worker = Command::new(BIN).args(["worker", "--data-dir"]).arg(&data).env("RUST_LOG", "warn").stdout(std::process::Stdio::null()).spawn().expect("worker");
+    assert!(dump.wait().expect("dump").success());
+    let _ = worker.kill();
+    let _ = worker.wait();
+    let text = std::fs::read_to_string(&out).expect("dump");
+    let frames: Vec<&str> = text.split("=== frame ").skip(1).collect();
+    let (first, later) = frames.split_first().expect("frames");
+    assert!(first.contains("State** queued") && !first.contains("name = '/fused'"), "the first frame shows the queued job");
+    let later = later.join("");
+    assert!(later.contains("type=PointCloudMessage") && later.contains("name = '/fused'"), "the fused cloud arrives when the job is done");
+    assert!(later.contains("type=GuiUpdateMessage") && later.contains("succeeded"), "the status panel follows the job");
+    server.stop();
+}
