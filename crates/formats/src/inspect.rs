@@ -95,17 +95,8 @@ fn of_survey(survey: &Survey, dropped_non_finite: usize) -> Inspection {
         .stations
         .iter()
         .map(|s| {
-            let images = s
-                .images
-                .iter()
-                .map(|i| ImageSummary {
-                    file: i.file.clone(),
-                    camera: match i.camera {
-                        scanforge_geom::Camera::Equirectangular => "equirectangular",
-                        scanforge_geom::Camera::Pinhole { .. } => "pinhole",
-                    },
-                })
-                .collect();
+            let images =
+                s.images.iter().map(|i| ImageSummary { file: i.file.clone(), camera: i.camera.kind() }).collect();
             summary_of_cloud(s.id.clone(), &s.cloud, s.pose, images)
         })
         .collect();

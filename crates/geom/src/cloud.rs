@@ -9,6 +9,12 @@ pub struct PointCloud {
     pub colors: Option<Vec<[u8; 3]>>,
     pub intensity: Option<Vec<f32>>,
     pub normals: Option<Vec<[f32; 3]>>,
+    /// Laser ring (spinning sensors).
+    pub ring: Option<Vec<u16>>,
+    /// Acquisition time per point, seconds (GPS or sensor time, as the file gives it).
+    pub time: Option<Vec<f64>>,
+    /// Row and column in the scanner's grid (structured scans: E57 rowIndex/columnIndex).
+    pub row_col: Option<Vec<[i32; 2]>>,
 }
 
 impl PointCloud {
@@ -40,6 +46,15 @@ impl PointCloud {
         if self.normals.is_some() {
             names.extend(["nx", "ny", "nz"]);
         }
+        if self.ring.is_some() {
+            names.push("ring");
+        }
+        if self.time.is_some() {
+            names.push("time");
+        }
+        if self.row_col.is_some() {
+            names.extend(["row", "column"]);
+        }
         names
     }
 
@@ -50,6 +65,9 @@ impl PointCloud {
             colors: self.colors.clone(),
             intensity: self.intensity.clone(),
             normals: self.normals.as_ref().map(|ns| ns.iter().map(|n| pose.rotate_f32(n)).collect()),
+            ring: self.ring.clone(),
+            time: self.time.clone(),
+            row_col: self.row_col.clone(),
         }
     }
 
@@ -79,6 +97,9 @@ impl PointCloud {
         merge(&mut self.colors, &other.colors);
         merge(&mut self.intensity, &other.intensity);
         merge(&mut self.normals, &other.normals);
+        merge(&mut self.ring, &other.ring);
+        merge(&mut self.time, &other.time);
+        merge(&mut self.row_col, &other.row_col);
         self.positions.extend_from_slice(&other.positions);
     }
 
@@ -92,6 +113,9 @@ impl PointCloud {
             colors: pick(&self.colors, indices),
             intensity: pick(&self.intensity, indices),
             normals: pick(&self.normals, indices),
+            ring: pick(&self.ring, indices),
+            time: pick(&self.time, indices),
+            row_col: pick(&self.row_col, indices),
         }
     }
 }

@@ -131,8 +131,13 @@ pub fn read_ply(bytes: &[u8], limits: &Limits) -> Result<PlyData, FormatError> {
     }
     let cols =
         columns.ok_or_else(|| FormatError::invalid(Problem::new("PLY file has no vertex element").at("header")))?;
-    let mut cloud =
-        PointCloud { positions: cols.positions, colors: cols.colors, intensity: cols.intensity, normals: cols.normals };
+    let mut cloud = PointCloud {
+        positions: cols.positions,
+        colors: cols.colors,
+        intensity: cols.intensity,
+        normals: cols.normals,
+        ..Default::default()
+    };
     let vertex_count = cloud.len();
     if let Some(face) = faces.iter().find(|f| f.iter().any(|&i| i as usize >= vertex_count)) {
         return Err(FormatError::invalid(Problem::new(format!(

@@ -76,6 +76,7 @@ mod tests {
             colors: Some(vec![[255, 0, 10], [1, 2, 3], [40, 50, 60]]),
             intensity: Some(vec![0.5, 1.0, 0.0]),
             normals: Some(vec![[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+            ..Default::default()
         }
     }
 

@@ -142,6 +142,7 @@ pub fn voxel_centroids(cloud: &PointCloud, voxel: f64, progress: &dyn Progress) 
                 })
                 .collect()
         }),
+        ..Default::default()
     })
 }
 
