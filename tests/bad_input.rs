@@ -148,7 +148,7 @@ fn cases() -> Vec<Case> {
             build: Box::new(|p| std::fs::write(p, b"this is not an archive").expect("write")),
             status: 422,
             code: "archive_invalid",
-            says: &["not a zip archive"],
+            says: &["not a zip, tar or tar.gz archive"],
         },
     ]
 }

@@ -21,7 +21,10 @@ fn finished_job(server: &Server, archive: &Path) -> String {
 }
 
 /// Message type → key list, and for some types their `props` keys, from a dump_client.py dump.
-fn kinds(dump: &str) -> (BTreeMap<String, String>, BTreeMap<String, Vec<String>>, Vec<String>) {
+/// Per message type its key list, per type its props keys, and every `type:dtype` seen.
+type DumpSummary = (BTreeMap<String, String>, BTreeMap<String, Vec<String>>, Vec<String>);
+
+fn kinds(dump: &str) -> DumpSummary {
     let mut keys = BTreeMap::new();
     let mut props = BTreeMap::new();
     let mut dtypes = Vec::new();

@@ -1,18 +1,19 @@
-//! Safe access to an uploaded zip archive: every entry name is checked before anything is read,
-//! and every read is capped by the bytes it actually decompresses, not by what the entry claims.
-//! (tar and tar.gz come with the formats issue; they will fill the same `Archive` interface.)
+//! Safe access to an uploaded archive (zip, tar, tar.gz): every entry name is checked before
+//! anything is read, and every read is capped by the bytes it actually decompresses, not by what
+//! the entry claims. A tar.gz is decompressed once, under the same caps, to a temporary tar
+//! beside the upload; entries are then read by offset.
 
 use crate::{FormatError, Limits, Problem};
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufReader, Read};
+use std::io::{BufReader, Read, Seek};
 use std::path::Path;
 use std::sync::Mutex;
 
 /// An opened archive whose index has passed the safety checks.
 pub struct Archive {
-    zip: Mutex<zip::ZipArchive<BufReader<File>>>,
-    /// Normalised name → entry index and declared size.
+    backend: Backend,
+    /// Normalised name → entry index (zip) or data offset (tar), and size.
     entries: BTreeMap<String, (usize, u64)>,
     limits: Limits,
     /// Bytes decompressed so far, against `limits.max_total_bytes`.
@@ -23,6 +24,15 @@ impl std::fmt::Debug for Archive {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Archive").field("entries", &self.entries.len()).finish()
     }
+}
+
+enum Backend {
+    Zip(Mutex<zip::ZipArchive<BufReader<File>>>),
+    /// A plain tar; `_temp` keeps the decompressed copy of a tar.gz alive while it is read.
+    Tar {
+        file: Mutex<File>,
+        _temp: Option<tempfile::TempPath>,
+    },
 }
 
 const ZIP_MAGIC: &[u8] = b"PK\x03\x04";
@@ -36,17 +46,24 @@ impl Archive {
         let mut magic = [0u8; 8];
         let n = read_prefix(&mut file, &mut magic).map_err(|e| FormatError::io(format!("reading {display}"), e))?;
         let magic = &magic[..n];
+        if magic.starts_with(&[0x1f, 0x8b]) {
+            return Archive::open_tar_gz(path, limits);
+        }
+        if is_tar(path) {
+            let file = File::open(path).map_err(|e| FormatError::io(format!("opening {display}"), e))?;
+            return Archive::open_tar(file, None, limits);
+        }
         if !(magic.starts_with(ZIP_MAGIC) || magic.starts_with(EMPTY_ZIP_MAGIC)) {
             let found = if magic.starts_with(b"ASTM-E57") {
-                "an E57 file (bare E57 uploads come with the formats issue)".to_string()
-            } else if magic.starts_with(&[0x1f, 0x8b]) {
-                "a gzip file (tar.gz archives come with the formats issue)".to_string()
+                "an E57 file".to_string()
             } else if magic.is_empty() {
                 "an empty file".to_string()
             } else {
                 format!("bytes {:?}", String::from_utf8_lossy(magic))
             };
-            return Err(FormatError::invalid(Problem::new(format!("not a zip archive: found {found}")).at("byte 0")));
+            return Err(FormatError::invalid(
+                Problem::new(format!("not a zip, tar or tar.gz archive: found {found}")).at("byte 0"),
+            ));
         }
         let file = File::open(path).map_err(|e| FormatError::io(format!("opening {display}"), e))?;
         let mut zip = zip::ZipArchive::new(BufReader::new(file))
@@ -102,7 +119,99 @@ impl Archive {
         if !problems.is_empty() {
             return Err(FormatError::Invalid(problems));
         }
-        Ok(Archive { zip: Mutex::new(zip), entries, limits: *limits, decompressed: Mutex::new(0) })
+        Ok(Archive { backend: Backend::Zip(Mutex::new(zip)), entries, limits: *limits, decompressed: Mutex::new(0) })
+    }
+
+    /// Decompresses a tar.gz to a temporary tar beside it, capped by the bytes actually written
+    /// and by the ratio to the compressed size, then opens that.
+    fn open_tar_gz(path: &Path, limits: &Limits) -> Result<Archive, FormatError> {
+        let display = path.display().to_string();
+        let compressed = std::fs::metadata(path).map_err(|e| FormatError::io(format!("reading {display}"), e))?.len();
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let mut temp =
+            tempfile::NamedTempFile::new_in(dir).map_err(|e| FormatError::io("creating a temporary tar", e))?;
+        let file = File::open(path).map_err(|e| FormatError::io(format!("opening {display}"), e))?;
+        let cap = limits.max_total_bytes.saturating_add(limits.max_entries as u64 * 1024);
+        let mut gz = flate2::read::GzDecoder::new(BufReader::new(file)).take(cap + 1);
+        let written = std::io::copy(&mut gz, temp.as_file_mut())
+            .map_err(|e| FormatError::invalid(Problem::new(format!("the gzip stream is corrupt or truncated: {e}"))))?;
+        if written > cap {
+            return Err(FormatError::TooLarge(Problem::new(format!(
+                "the tar.gz decompresses to more than {cap} bytes"
+            ))));
+        }
+        check_ratio("the tar.gz", written, compressed, limits)?;
+        let (file, temp_path) = temp.into_parts();
+        Archive::open_tar(file, Some(temp_path), limits)
+    }
+
+    fn open_tar(file: File, temp: Option<tempfile::TempPath>, limits: &Limits) -> Result<Archive, FormatError> {
+        let mut entries = BTreeMap::new();
+        let mut problems = Vec::new();
+        let mut total: u64 = 0;
+        let mut reader = file.try_clone().map_err(|e| FormatError::io("reading the tar", e))?;
+        reader.seek(std::io::SeekFrom::Start(0)).map_err(|e| FormatError::io("reading the tar", e))?;
+        let mut tar = tar::Archive::new(reader);
+        let bad = |e: std::io::Error| FormatError::invalid(Problem::new(format!("unreadable tar archive: {e}")));
+        for (index, entry) in tar.entries().map_err(bad)?.enumerate() {
+            if index >= limits.max_entries {
+                return Err(FormatError::TooLarge(Problem::new(format!(
+                    "archive has more than {} entries",
+                    limits.max_entries
+                ))));
+            }
+            let entry = entry.map_err(bad)?;
+            let raw_name = String::from_utf8_lossy(&entry.path_bytes()).into_owned();
+            let kind = entry.header().entry_type();
+            if kind.is_symlink() || kind.is_hard_link() {
+                problems.push(Problem::in_file(&raw_name, "links are not allowed in an archive"));
+                continue;
+            }
+            if kind.is_dir()
+                || kind.is_pax_global_extensions()
+                || kind.is_pax_local_extensions()
+                || kind.is_gnu_longname()
+            {
+                continue;
+            }
+            if !kind.is_file() {
+                problems.push(Problem::in_file(&raw_name, "only regular files are allowed in an archive"));
+                continue;
+            }
+            let name = match normalise_entry_name(&raw_name) {
+                Ok(name) => name,
+                Err(message) => {
+                    problems.push(Problem::in_file(&raw_name, message));
+                    continue;
+                }
+            };
+            let size = entry.size();
+            if size > limits.max_entry_bytes {
+                return Err(FormatError::TooLarge(Problem::in_file(
+                    &name,
+                    format!("entry is {size} bytes; the limit is {}", limits.max_entry_bytes),
+                )));
+            }
+            total = total.saturating_add(size);
+            if entries.insert(name.clone(), (entry.raw_file_position() as usize, size)).is_some() {
+                problems.push(Problem::in_file(&name, "the archive holds this name twice"));
+            }
+        }
+        if total > limits.max_total_bytes {
+            return Err(FormatError::TooLarge(Problem::new(format!(
+                "archive holds {total} bytes; the limit is {}",
+                limits.max_total_bytes
+            ))));
+        }
+        if !problems.is_empty() {
+            return Err(FormatError::Invalid(problems));
+        }
+        Ok(Archive {
+            backend: Backend::Tar { file: Mutex::new(file), _temp: temp },
+            entries,
+            limits: *limits,
+            decompressed: Mutex::new(0),
+        })
     }
 
     pub fn contains(&self, name: &str) -> bool {
@@ -150,17 +259,24 @@ impl Archive {
                 ),
             )));
         }
-        let mut zip = self.zip.lock().unwrap_or_else(|e| e.into_inner());
-        let entry = zip
-            .by_index(index)
-            .map_err(|e| FormatError::invalid(Problem::in_file(name, format!("cannot decompress: {e}"))))?;
         let mut bytes = Vec::with_capacity(want.min(64 << 20) as usize);
         // Read one byte past the declared size to catch an entry that lies about its size.
         let limit = if max == u64::MAX { declared + 1 } else { want };
-        entry
-            .take(limit)
-            .read_to_end(&mut bytes)
-            .map_err(|e| FormatError::invalid(Problem::in_file(name, format!("cannot decompress: {e}"))))?;
+        let unreadable =
+            |e: &dyn std::fmt::Display| FormatError::invalid(Problem::in_file(name, format!("cannot decompress: {e}")));
+        match &self.backend {
+            Backend::Zip(zip) => {
+                let mut zip = zip.lock().unwrap_or_else(|e| e.into_inner());
+                let entry = zip.by_index(index).map_err(|e| unreadable(&e))?;
+                entry.take(limit).read_to_end(&mut bytes).map_err(|e| unreadable(&e))?;
+            }
+            Backend::Tar { file, .. } => {
+                // A tar entry is exactly its size; `index` is its data offset.
+                let mut file = file.lock().unwrap_or_else(|e| e.into_inner());
+                file.seek(std::io::SeekFrom::Start(index as u64)).map_err(|e| unreadable(&e))?;
+                (&mut *file).take(limit.min(declared)).read_to_end(&mut bytes).map_err(|e| unreadable(&e))?;
+            }
+        }
         if max == u64::MAX && bytes.len() as u64 != declared {
             return Err(FormatError::invalid(Problem::in_file(
                 name,
@@ -174,6 +290,12 @@ impl Archive {
         *self.decompressed.lock().unwrap_or_else(|e| e.into_inner()) += bytes.len() as u64;
         Ok(bytes)
     }
+}
+
+/// A POSIX tar has `ustar` at byte 257 of its first header.
+pub(crate) fn is_tar(path: &Path) -> bool {
+    let mut head = [0u8; 265];
+    File::open(path).and_then(|mut f| f.read_exact(&mut head)).is_ok() && &head[257..262] == b"ustar"
 }
 
 fn read_prefix(file: &mut File, buf: &mut [u8]) -> std::io::Result<usize> {

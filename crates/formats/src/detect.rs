@@ -1,32 +1,39 @@
 use crate::{FormatError, Problem};
 
-/// Point-cloud formats, recognised by their first bytes rather than their names.
+/// Point-cloud formats, recognised by their content rather than their names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum CloudFormat {
     Ply,
+    Las,
+    E57,
+    Xyz,
+    Kitti,
 }
 
-/// What the bytes are, or an error naming what was found instead.
-pub fn detect_cloud_format(bytes: &[u8]) -> Result<CloudFormat, FormatError> {
+/// What the bytes are, or an error naming what was found instead. `name` only breaks the tie
+/// for KITTI `.bin`, the one format without a signature (its bytes must still look like one).
+pub fn detect_cloud_format(bytes: &[u8], name: &str) -> Result<CloudFormat, FormatError> {
     if bytes.starts_with(b"ply\n") || bytes.starts_with(b"ply\r\n") {
         return Ok(CloudFormat::Ply);
     }
-    let recognised = if bytes.starts_with(b"LASF") {
-        Some("LAS/LAZ")
-    } else if bytes.starts_with(b"ASTM-E57") {
-        Some("E57")
-    } else if bytes.starts_with(b"# .PCD") || bytes.starts_with(b"VERSION") {
-        Some("PCD")
+    if bytes.starts_with(b"LASF") {
+        return Ok(CloudFormat::Las);
+    }
+    if bytes.starts_with(b"ASTM-E57") {
+        return Ok(CloudFormat::E57);
+    }
+    let message = if bytes.starts_with(b"# .PCD") || bytes.starts_with(b"VERSION") {
+        "PCD clouds are not supported yet; this version reads PLY, LAS/LAZ, E57, XYZ and KITTI .bin".to_string()
+    } else if crate::xyz::looks_like_xyz(bytes) {
+        return Ok(CloudFormat::Xyz);
+    } else if name.to_ascii_lowercase().ends_with(".bin") && crate::kitti::looks_like_kitti(bytes) {
+        return Ok(CloudFormat::Kitti);
     } else {
-        None
-    };
-    let message = match recognised {
-        Some(kind) => format!("{kind} clouds are not supported yet; this version reads PLY"),
-        None => format!(
-            "not a recognised point-cloud format (starts with {:?}); expected PLY",
+        format!(
+            "not a recognised point-cloud format (starts with {:?}); expected PLY, LAS/LAZ, E57, XYZ text or KITTI .bin",
             String::from_utf8_lossy(&bytes[..bytes.len().min(8)])
-        ),
+        )
     };
     Err(FormatError::invalid(Problem::new(message).at("byte 0")))
 }

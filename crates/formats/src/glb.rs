@@ -74,7 +74,7 @@ pub fn mesh_to_glb(mesh: &Mesh, origin: [f64; 3], fallback: [u8; 3]) -> Vec<u8> 
         ],
     });
     let mut json = json.to_string().into_bytes();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let total = 12 + 8 + json.len() + 8 + bin.len();

@@ -53,12 +53,17 @@ pub fn inspect(path: &Path, limits: &Limits) -> Result<Inspection, FormatError> 
         let mut f = std::fs::File::open(path).map_err(|e| FormatError::io(format!("opening {}", path.display()), e))?;
         let _ = f.read(&mut magic).map_err(|e| FormatError::io(format!("reading {}", path.display()), e))?;
     }
-    if &magic == b"PK\x03\x04" || &magic == b"PK\x05\x06" {
+    let is_archive = &magic == b"PK\x03\x04"
+        || &magic == b"PK\x05\x06"
+        || magic.starts_with(&[0x1f, 0x8b])
+        || &magic == b"ASTM"
+        || crate::archive::is_tar(path);
+    if is_archive {
         let (survey, report) = load_survey(path, limits, LoadMode::Full)?;
         Ok(of_survey(&survey, report.dropped_non_finite.iter().map(|(_, n)| n).sum()))
     } else {
         let bytes = std::fs::read(path).map_err(|e| FormatError::io(format!("reading {}", path.display()), e))?;
-        let (cloud, dropped) = read_cloud_file(&bytes, limits)?;
+        let (cloud, dropped) = read_cloud_file(&bytes, &path.to_string_lossy(), limits)?;
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
         let station =
             summary_of_cloud(name.clone().unwrap_or_default(), &cloud, scanforge_geom::Pose::identity(), Vec::new());

@@ -4,13 +4,17 @@
 
 mod archive;
 mod detect;
+pub mod e57;
 mod error;
 pub mod glb;
 pub mod inspect;
+pub mod kitti;
+pub mod las;
 mod limits;
 mod load;
 mod manifest;
 pub mod ply;
+pub mod xyz;
 
 pub use archive::Archive;
 pub use detect::{CloudFormat, detect_cloud_format};

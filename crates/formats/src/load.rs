@@ -27,6 +27,9 @@ pub struct LoadReport {
 
 /// Reads (or, with `LoadMode::Validate`, checks) a scan archive. Every problem found is listed.
 pub fn load_survey(path: &Path, limits: &Limits, mode: LoadMode) -> Result<(Survey, LoadReport), FormatError> {
+    if is_e57(path)? {
+        return load_bare_e57(path, limits, mode);
+    }
     let archive = Archive::open(path, limits)?;
     if !archive.contains("manifest.json") {
         return Err(FormatError::invalid(Problem::new(
@@ -148,7 +151,13 @@ fn resolve_pose(entry: Option<&PoseEntry>, scale: f64, at: &str, problems: &mut 
 /// Checks a cloud's header against its entry, returning the declared point count.
 fn check_cloud_header(archive: &Archive, name: &str, limits: &Limits) -> Result<u64, FormatError> {
     let prefix = archive.read_prefix(name, limits.max_header_bytes as u64 + 1)?;
-    match detect_cloud_format(&prefix)? {
+    match detect_cloud_format(&prefix, name)? {
+        // Formats whose headers this version does not check cheaply are decoded in full.
+        CloudFormat::Las | CloudFormat::E57 | CloudFormat::Xyz | CloudFormat::Kitti => {
+            let bytes = archive.read(name)?;
+            let (cloud, dropped) = read_cloud_file(&bytes, name, limits)?;
+            Ok((cloud.len() + dropped) as u64)
+        }
         CloudFormat::Ply => {
             let header = ply::parse_header(&prefix, limits)?;
             let vertices = header
@@ -186,7 +195,7 @@ fn read_station_cloud(
     scale: f64,
 ) -> Result<(PointCloud, usize), FormatError> {
     let bytes = archive.read(name)?;
-    let (mut cloud, dropped) = read_cloud_file(&bytes, limits)?;
+    let (mut cloud, dropped) = read_cloud_file(&bytes, name, limits)?;
     if cloud.is_empty() {
         let why = if dropped > 0 {
             format!("all {dropped} points have NaN or infinite coordinates")
@@ -203,20 +212,83 @@ fn read_station_cloud(
 
 fn read_reference(archive: &Archive, name: &str, limits: &Limits, scale: f64) -> Result<Mesh, FormatError> {
     let bytes = archive.read(name)?;
-    detect_cloud_format(&bytes)?;
+    if detect_cloud_format(&bytes, name)? != CloudFormat::Ply {
+        // Reference points may be any cloud format; a reference mesh must be PLY.
+        let (cloud, _) = read_cloud_file(&bytes, name, limits)?;
+        let mut positions = cloud.positions;
+        positions.iter_mut().for_each(|p| p.iter_mut().for_each(|c| *c *= scale));
+        return Ok(Mesh { vertices: positions, faces: Vec::new(), colors: None });
+    }
     let data = ply::read_ply(&bytes, limits)?;
     let mut cloud = data.cloud;
     cloud.scale(scale);
     Ok(Mesh { vertices: cloud.positions, faces: data.faces, colors: cloud.colors })
 }
 
-/// Decodes one cloud file of any supported format; returns the cloud and how many non-finite
-/// points were dropped.
-pub fn read_cloud_file(bytes: &[u8], limits: &Limits) -> Result<(PointCloud, usize), FormatError> {
-    match detect_cloud_format(bytes)? {
+/// Decodes one cloud file of any supported format (`name` only helps recognise KITTI `.bin`);
+/// returns the cloud and how many non-finite or invalid points were dropped. A multi-scan E57
+/// gives its scans posed into the file frame and merged.
+pub fn read_cloud_file(bytes: &[u8], name: &str, limits: &Limits) -> Result<(PointCloud, usize), FormatError> {
+    match detect_cloud_format(bytes, name)? {
         CloudFormat::Ply => {
             let data = ply::read_ply(bytes, limits)?;
             Ok((data.cloud, data.dropped_non_finite))
+        }
+        CloudFormat::Las => finite(crate::las::read_las(bytes, limits)?),
+        CloudFormat::Kitti => finite(crate::kitti::read_kitti(bytes, limits)?),
+        CloudFormat::Xyz => crate::xyz::read_xyz(bytes, limits),
+        CloudFormat::E57 => {
+            let (stations, dropped) = crate::e57::read_e57(bytes, limits)?;
+            let mut cloud = PointCloud::default();
+            for s in &stations {
+                cloud.append(&s.cloud.transformed(&s.pose));
+            }
+            Ok((cloud, dropped.iter().map(|(_, n)| n).sum()))
+        }
+    }
+}
+
+/// Drops points with a NaN or infinite coordinate; returns how many.
+fn finite(cloud: PointCloud) -> Result<(PointCloud, usize), FormatError> {
+    let keep: Vec<usize> = (0..cloud.len()).filter(|&i| cloud.positions[i].iter().all(|c| c.is_finite())).collect();
+    let dropped = cloud.len() - keep.len();
+    Ok((if dropped > 0 { cloud.select(&keep) } else { cloud }, dropped))
+}
+
+fn is_e57(path: &Path) -> Result<bool, FormatError> {
+    use std::io::Read;
+    let mut magic = [0u8; 8];
+    let mut f = std::fs::File::open(path).map_err(|e| FormatError::io(format!("opening {}", path.display()), e))?;
+    Ok(f.read_exact(&mut magic).is_ok() && &magic == b"ASTM-E57")
+}
+
+/// A bare `.e57` upload is a whole survey: one station per scan, images as cameras.
+fn load_bare_e57(path: &Path, limits: &Limits, mode: LoadMode) -> Result<(Survey, LoadReport), FormatError> {
+    let open = || {
+        std::fs::File::open(path)
+            .map(std::io::BufReader::new)
+            .map_err(|e| FormatError::io(format!("opening {}", path.display()), e))
+    };
+    let mut report = LoadReport::default();
+    match mode {
+        LoadMode::Validate => {
+            report.declared_points = crate::e57::e57_summary(open()?, limits)?;
+            Ok((Survey::default(), report))
+        }
+        LoadMode::Full => {
+            let (stations, dropped) = crate::e57::read_e57_from(open()?, limits)?;
+            if let Some(empty) = stations.iter().find(|s| s.cloud.is_empty()) {
+                return Err(FormatError::invalid(Problem::new(format!("scan {:?} has no valid points", empty.id))));
+            }
+            report.declared_points = stations.iter().map(|s| (s.id.clone(), s.cloud.len() as u64)).collect();
+            for (id, n) in dropped {
+                if let Some(entry) = report.declared_points.iter_mut().find(|(s, _)| *s == id) {
+                    entry.1 += n as u64;
+                }
+                report.dropped_non_finite.push((id, n));
+            }
+            let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+            Ok((Survey { name, stations, ground_truth: Default::default() }, report))
         }
     }
 }

@@ -104,7 +104,7 @@ struct Content {
     camera: ([f64; 3], [f64; 3]),
     stations: Vec<(String, Vec<[f32; 3]>)>,
     ground_truth: Option<Vec<u8>>,
-    clouds: Vec<(String, Vec<[f32; 3]>, Vec<[u8; 3]>)>,
+    clouds: Vec<Cloud>,
 }
 
 impl Content {

@@ -1,0 +1,202 @@
+//! E57 (ASTM E2807) through the `e57` crate: every `data3D` scan becomes a station (points in the
+//! scan's own frame, its pose as the station pose), Cartesian or spherical coordinates (the
+//! crate converts spherical), scaled integers, invalid-state flags (such points are dropped and
+//! counted), row/column indices, intensity and colour; `images2D` become the cameras of the
+//! station they belong to (`associatedData3DGuid`, else the nearest pose).
+
+use crate::{FormatError, Limits, Problem};
+use e57::{CartesianCoordinate, E57Reader, Projection};
+use scanforge_geom::{Camera, PointCloud, Pose, Station, StationImage};
+use std::io::Cursor;
+
+/// Stations, one per scan, and the invalid points dropped per station id.
+pub type E57Scans = (Vec<Station>, Vec<(String, usize)>);
+
+/// The scans of an E57 file held in memory, as stations, with the invalid points dropped per station.
+pub fn read_e57(bytes: &[u8], limits: &Limits) -> Result<E57Scans, FormatError> {
+    read_e57_from(Cursor::new(bytes), limits)
+}
+
+/// The same from any seekable source (a file is read lazily, scan by scan).
+pub fn read_e57_from<R: std::io::Read + std::io::Seek>(source: R, limits: &Limits) -> Result<E57Scans, FormatError> {
+    let bad = |e: e57::Error| FormatError::invalid(Problem::new(format!("unreadable E57: {e}")));
+    let mut reader = E57Reader::new(source).map_err(bad)?;
+    let clouds = reader.pointclouds();
+    if clouds.is_empty() {
+        return Err(FormatError::invalid(Problem::new("the E57 file has no data3D scans")));
+    }
+    let mut stations = Vec::with_capacity(clouds.len());
+    let mut dropped = Vec::new();
+    for (i, pc) in clouds.iter().enumerate() {
+        if pc.records > limits.max_points_per_cloud {
+            return Err(FormatError::TooLarge(Problem::new(format!(
+                "data3D[{i}] declares {} points; the limit is {}",
+                pc.records, limits.max_points_per_cloud
+            ))));
+        }
+        let id = pc.name.clone().filter(|n| !n.trim().is_empty()).unwrap_or_else(|| format!("scan{i:03}"));
+        let pose = match &pc.transform {
+            None => Pose::identity(),
+            Some(t) => Pose::from_translation_wxyz(
+                [t.translation.x, t.translation.y, t.translation.z],
+                [t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z],
+            )
+            .map_err(|e| FormatError::invalid(Problem::new(format!("data3D[{i}] pose: {e}"))))?,
+        };
+        let mut simple = reader.pointcloud_simple(pc).map_err(bad)?;
+        // Points stay in the scan's frame; the pose goes to the station.
+        simple.apply_pose(false);
+        simple.spherical_to_cartesian(true);
+        let n = pc.records as usize;
+        let mut cloud = PointCloud::default();
+        cloud.positions.reserve(n.min(1 << 26));
+        let mut colors = pc.has_color().then(Vec::new);
+        let mut intensity = pc.has_intensity().then(Vec::new);
+        let mut row_col = pc.has_row_column().then(Vec::new);
+        let mut invalid = 0usize;
+        for point in simple {
+            let point = point.map_err(|e| FormatError::invalid(Problem::new(format!("data3D[{i}]: {e}"))))?;
+            let CartesianCoordinate::Valid { x, y, z } = point.cartesian else {
+                invalid += 1;
+                continue;
+            };
+            if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+                invalid += 1;
+                continue;
+            }
+            cloud.positions.push([x, y, z]);
+            if let Some(c) = colors.as_mut() {
+                let rgb = point.color.map(|c| [c.red, c.green, c.blue]).unwrap_or([0.0; 3]);
+                c.push(rgb.map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8));
+            }
+            if let Some(v) = intensity.as_mut() {
+                v.push(point.intensity.unwrap_or(0.0));
+            }
+            if let Some(v) = row_col.as_mut() {
+                v.push([point.row as i32, point.column as i32]);
+            }
+        }
+        cloud.colors = colors;
+        cloud.intensity = intensity;
+        cloud.row_col = row_col;
+        if invalid > 0 {
+            dropped.push((id.clone(), invalid));
+        }
+        let mut metadata = std::collections::BTreeMap::new();
+        if let Some(guid) = &pc.guid {
+            metadata.insert("e57_guid".to_string(), serde_json::json!(guid));
+        }
+        for (key, value) in [
+            ("sensor_vendor", &pc.sensor_vendor),
+            ("sensor_model", &pc.sensor_model),
+            ("sensor_serial", &pc.sensor_serial),
+        ] {
+            if let Some(v) = value {
+                metadata.insert(key.to_string(), serde_json::json!(v));
+            }
+        }
+        stations.push(Station { id, cloud, pose, images: Vec::new(), metadata });
+    }
+    unique_ids(&mut stations);
+    attach_images(&reader.images(), &clouds, &mut stations);
+    Ok((stations, dropped))
+}
+
+/// Scans named alike get `-2`, `-3` … so station ids stay unique.
+fn unique_ids(stations: &mut [Station]) {
+    let mut seen = std::collections::BTreeMap::<String, usize>::new();
+    for s in stations.iter_mut() {
+        let n = seen.entry(s.id.clone()).or_insert(0);
+        *n += 1;
+        if *n > 1 {
+            s.id = format!("{}-{n}", s.id);
+        }
+    }
+}
+
+fn attach_images(images: &[e57::Image], clouds: &[e57::PointCloud], stations: &mut [Station]) {
+    for (i, image) in images.iter().enumerate() {
+        let camera = match (&image.projection, &image.visual_reference) {
+            (Some(Projection::Pinhole(p)), _) => {
+                let q = &p.properties;
+                let f = q.focal_length;
+                Camera::Pinhole {
+                    fx: f / q.pixel_width,
+                    fy: f / q.pixel_height,
+                    cx: q.principal_x,
+                    cy: q.principal_y,
+                    width: q.width,
+                    height: q.height,
+                    distortion: [0.0; 5],
+                }
+            }
+            (Some(Projection::Spherical(s)), _) => Camera::Spherical {
+                width: s.properties.width,
+                height: s.properties.height,
+                pixel_width: s.properties.pixel_width,
+                pixel_height: s.properties.pixel_height,
+            },
+            (Some(Projection::Cylindrical(c)), _) => Camera::Cylindrical {
+                width: c.properties.width,
+                height: c.properties.height,
+                radius: c.properties.radius,
+                principal_y: c.properties.principal_y,
+                pixel_width: c.properties.pixel_width,
+                pixel_height: c.properties.pixel_height,
+            },
+            (None, Some(v)) => Camera::VisualReference { width: v.properties.width, height: v.properties.height },
+            (None, None) => continue,
+        };
+        // The image's pose is in the file frame; the station's camera pose is relative to it.
+        let world = image.transform.as_ref().and_then(|t| {
+            Pose::from_translation_wxyz(
+                [t.translation.x, t.translation.y, t.translation.z],
+                [t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z],
+            )
+            .ok()
+        });
+        let by_guid = image
+            .pointcloud_guid
+            .as_ref()
+            .and_then(|g| clouds.iter().position(|c| c.guid.as_deref() == Some(g.as_str())));
+        let nearest = || {
+            let w = world?;
+            (0..stations.len()).min_by(|&a, &b| {
+                stations[a].pose.translation_error(&w).total_cmp(&stations[b].pose.translation_error(&w))
+            })
+        };
+        let Some(index) = by_guid.or_else(nearest).or(if stations.is_empty() { None } else { Some(0) }) else {
+            continue;
+        };
+        let station = &mut stations[index];
+        let pose = world.map(|w| station.pose.inverse().compose(&w)).unwrap_or_default();
+        let file = format!("e57:images2D[{i}]{}", image.name.as_ref().map(|n| format!(" {n}")).unwrap_or_default());
+        station.images.push(StationImage { file, camera, pose });
+    }
+}
+
+/// Scan names and declared point counts, from the XML section only (cheap validation).
+pub fn e57_summary<R: std::io::Read + std::io::Seek>(
+    source: R,
+    limits: &Limits,
+) -> Result<Vec<(String, u64)>, FormatError> {
+    let reader =
+        E57Reader::new(source).map_err(|e| FormatError::invalid(Problem::new(format!("unreadable E57: {e}"))))?;
+    let clouds = reader.pointclouds();
+    if clouds.is_empty() {
+        return Err(FormatError::invalid(Problem::new("the E57 file has no data3D scans")));
+    }
+    clouds
+        .iter()
+        .enumerate()
+        .map(|(i, pc)| {
+            if pc.records > limits.max_points_per_cloud {
+                return Err(FormatError::TooLarge(Problem::new(format!(
+                    "data3D[{i}] declares {} points; the limit is {}",
+                    pc.records, limits.max_points_per_cloud
+                ))));
+            }
+            Ok((pc.name.clone().unwrap_or_else(|| format!("scan{i:03}")), pc.records))
+        })
+        .collect()
+}
