@@ -24,7 +24,7 @@ fn bunny_upload_fuses_onto_the_reference_and_matches_the_cli() {
     assert_eq!(job["progress"], 1.0);
     let names: Vec<&str> =
         job["artifacts"].as_array().expect("artifacts").iter().filter_map(|a| a["name"].as_str()).collect();
-    assert_eq!(names, ["fused.ply", "metrics.json"]);
+    assert_eq!(names, ["fused.laz", "fused.ply", "metrics.json"]);
 
     let fused_path = tmp.path().join("fused.ply");
     let bytes = client()
@@ -71,5 +71,11 @@ fn bunny_upload_fuses_onto_the_reference_and_matches_the_cli() {
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     assert!(String::from_utf8_lossy(&run.stdout).contains("from 10 stations"));
     assert_eq!(ply_vertices(&out.join("fused.ply")).len(), fused.len());
+    // The LAZ artifact holds the same points, to its 0.1 mm resolution.
+    let laz = std::fs::read(out.join("fused.laz")).expect("fused.laz");
+    let (from_laz, _) =
+        scanforge_formats::read_cloud_file(&laz, "fused.laz", &scanforge_formats::Limits::default()).expect("LAZ");
+    assert_eq!(from_laz.len(), fused.len());
+    assert!(from_laz.positions.iter().zip(&fused).all(|(a, b)| (0..3).all(|k| (a[k] - b[k]).abs() <= 5.1e-5)));
     server.stop();
 }

@@ -76,6 +76,7 @@ pub fn run_archive(
     progress.stage(WRITE, total - 1, total);
     let started = Instant::now();
     write_file(out_dir, "fused.ply", |w| ply::write_cloud(&output.fused, w))?;
+    write_laz(out_dir, "fused.laz", &output.fused)?;
     let metrics = &mut output.metrics;
     metrics.stages.insert(0, load);
     for (station, n) in &report.dropped_non_finite {
@@ -106,6 +107,17 @@ pub fn write_file(
     let mut w = std::io::BufWriter::new(file);
     write(&mut w).map_err(err)?;
     let file = w.into_inner().map_err(|e| err(e.into_error()))?;
+    file.sync_all().map_err(err)?;
+    std::fs::rename(&tmp, dir.join(name)).map_err(err)
+}
+
+/// LAZ through a temporary file, fsynced and renamed, like `write_file` (the LAS writer owns
+/// its output, so it cannot share `write_file`'s buffered writer).
+fn write_laz(dir: &Path, name: &str, cloud: &scanforge_geom::PointCloud) -> Result<(), JobError> {
+    let err = |source| JobError::Output { context: name.to_string(), source };
+    let tmp = dir.join(format!(".{name}.tmp"));
+    let file = std::fs::File::create(&tmp).map_err(err)?;
+    scanforge_formats::writers::write_las(cloud, file.try_clone().map_err(err)?, true).map_err(err)?;
     file.sync_all().map_err(err)?;
     std::fs::rename(&tmp, dir.join(name)).map_err(err)
 }

@@ -11,9 +11,10 @@ pub mod inspect;
 pub mod kitti;
 pub mod las;
 mod limits;
-mod load;
+pub(crate) mod load;
 mod manifest;
 pub mod ply;
+pub mod writers;
 pub mod xyz;
 
 pub use archive::Archive;
