@@ -92,6 +92,11 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Benchmarks: `bench read FILE…` times reading clouds (points per second, median of runs).
+    Bench {
+        #[command(subcommand)]
+        what: BenchWhat,
+    },
     /// Write the built-in sample archive (a furnished room scanned from two stations).
     Sample {
         #[arg(long)]
@@ -148,6 +153,16 @@ impl WebhookArgs {
             ..Default::default()
         }
     }
+}
+
+#[derive(Subcommand)]
+enum BenchWhat {
+    /// Read each file (disk to decoded cloud) `--repeat` times and print the median.
+    Read {
+        files: Vec<PathBuf>,
+        #[arg(long, default_value_t = 7)]
+        repeat: usize,
+    },
 }
 
 #[derive(Subcommand)]
@@ -242,6 +257,7 @@ fn run(cli: Cli) -> Result<()> {
             runtime()?.block_on(scanforge_server::run_worker(&data_dir, config, hooks.config()))
         }
         Command::Token { action, data_dir } => runtime()?.block_on(token(action, &data_dir)),
+        Command::Bench { what: BenchWhat::Read { files, repeat } } => bench_read(&files, repeat),
         Command::Run { archive, out, config } => run_archive(&archive, &out, config.as_deref()),
         Command::Inspect { file, json } => {
             let inspection = scanforge_formats::inspect::inspect(&file, &scanforge_formats::Limits::default())
@@ -275,6 +291,32 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// Disk to decoded cloud, as a user's tool would: median seconds and points per second.
+fn bench_read(files: &[PathBuf], repeat: usize) -> Result<()> {
+    let limits = scanforge_formats::Limits::default();
+    for file in files {
+        let name = file.to_string_lossy();
+        let mut seconds = Vec::with_capacity(repeat);
+        let mut points = 0;
+        for _ in 0..repeat.max(1) {
+            let started = std::time::Instant::now();
+            let bytes = std::fs::read(file).with_context(|| format!("reading {name}"))?;
+            let (cloud, _) = scanforge_formats::read_cloud_file(&bytes, &name, &limits)
+                .map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+            seconds.push(started.elapsed().as_secs_f64());
+            points = cloud.len();
+        }
+        seconds.sort_by(f64::total_cmp);
+        let median = seconds[seconds.len() / 2];
+        println!(
+            "{{\"file\": {:?}, \"points\": {points}, \"median_s\": {median:.6}, \"points_per_s\": {:.0}}}",
+            file.file_name().map(|n| n.to_string_lossy()).unwrap_or_default(),
+            points as f64 / median
+        );
+    }
+    Ok(())
 }
 
 fn runtime() -> Result<tokio::runtime::Runtime> {

@@ -193,12 +193,15 @@ fn raw_tar(out: &Path, entries: &[(&str, tar::EntryType, &[u8])]) {
     tar.finish().expect("finish");
 }
 
+/// A hostile input: its name, how to build it, and what the refusal must say.
+type Case = (&'static str, Box<dyn Fn(&Path)>, &'static str);
+
 #[test]
 fn hostile_tars_and_broken_clouds_are_refused_by_name() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let manifest = br#"{"version": 1, "stations": [{"id": "a", "cloud": "a.ply"}]}"#;
     let cloud = b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n";
-    let cases: Vec<(&str, Box<dyn Fn(&Path)>, &str)> = vec![
+    let cases: Vec<Case> = vec![
         (
             "tar path traversal",
             Box::new(|p| {

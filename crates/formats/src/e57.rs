@@ -14,7 +14,9 @@ pub type E57Scans = (Vec<Station>, Vec<(String, usize)>);
 
 /// The scans of an E57 file held in memory, as stations, with the invalid points dropped per station.
 pub fn read_e57(bytes: &[u8], limits: &Limits) -> Result<E57Scans, FormatError> {
-    read_e57_from(Cursor::new(bytes), limits)
+    // Contain a panic of the third-party decoder as a data error (see `las::read_las`).
+    std::panic::catch_unwind(|| read_e57_from(Cursor::new(bytes), limits))
+        .unwrap_or_else(|_| Err(FormatError::invalid(Problem::new("the E57 file is corrupt (the decoder gave up)"))))
 }
 
 /// The same from any seekable source (a file is read lazily, scan by scan).

@@ -7,6 +7,7 @@ use std::io::Cursor;
 
 pub fn read_las(bytes: &[u8], limits: &Limits) -> Result<PointCloud, FormatError> {
     let bad = |e: las::Error| FormatError::invalid(Problem::new(format!("unreadable LAS/LAZ: {e}")));
+    check_layout(bytes)?;
     // The reader needs an owned, 'static source.
     let mut reader = las::Reader::new(Cursor::new(bytes.to_vec())).map_err(bad)?;
     let declared = reader.header().number_of_points();
@@ -16,7 +17,24 @@ pub fn read_las(bytes: &[u8], limits: &Limits) -> Result<PointCloud, FormatError
             limits.max_points_per_cloud
         ))));
     }
-    let data = reader.read_all().map_err(bad)?;
+    // Decoding allocates points × record length up front: bound it by what the bytes can hold
+    // (LAZ compresses real scans 4–10×; 64× is beyond any), before anything is allocated. A
+    // mutated header otherwise asked for 26 GB (tests/mutations.rs).
+    let format = reader.header().point_format();
+    let record = format.len() as u64 + format.extra_bytes as u64;
+    let decoded = declared.saturating_mul(record.max(1));
+    let ratio = if format.is_compressed { 64 } else { 1 };
+    if decoded > (bytes.len() as u64).saturating_mul(ratio) || decoded > limits.max_entry_bytes {
+        return Err(FormatError::invalid(Problem::new(format!(
+            "header declares {declared} points of {record} bytes ({decoded} bytes), more than this {}-byte file can hold (truncated or corrupt?)",
+            bytes.len()
+        ))));
+    }
+    // The `laz` decoder asserts on some corrupt streams (found by tests/mutations.rs): a panic
+    // there is the file's fault, reported as such, not a crash of the upload or the job.
+    let data = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| reader.read_all()))
+        .map_err(|_| FormatError::invalid(Problem::new("the LAZ stream is corrupt (the decoder gave up)")))?
+        .map_err(bad)?;
     if (data.len() as u64) < declared {
         return Err(FormatError::invalid(Problem::new(format!(
             "header declares {declared} points but only {} could be read (truncated file?)",
@@ -28,4 +46,60 @@ pub fn read_las(bytes: &[u8], limits: &Limits) -> Result<PointCloud, FormatError
     let colors = data.rgb().map(|rgb| rgb.map(|(r, g, b)| [(r >> 8) as u8, (g >> 8) as u8, (b >> 8) as u8]).collect());
     let time = data.gps_time().map(|t| t.collect());
     Ok(PointCloud { positions, intensity: Some(intensity), colors, time, ..Default::default() })
+}
+
+/// Walks the lengths the file declares (header, VLRs, EVLRs, the LAZ chunk table) and refuses
+/// any that reach past its bytes, before `las` allocates by them: mutated headers made it ask
+/// for 26 GB (tests/mutations.rs). Offsets from the LAS 1.4 specification, table 3.
+fn check_layout(bytes: &[u8]) -> Result<(), FormatError> {
+    let len = bytes.len() as u64;
+    let bad = |what: String| FormatError::invalid(Problem::new(format!("{what} (truncated or corrupt LAS/LAZ)")));
+    let u16_at = |at: u64| bytes.get(at as usize..at as usize + 2).map(|b| u16::from_le_bytes([b[0], b[1]]) as u64);
+    let u32_at =
+        |at: u64| bytes.get(at as usize..at as usize + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as u64);
+    let u64_at =
+        |at: u64| bytes.get(at as usize..at as usize + 8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    let (Some(header_size), Some(point_offset), Some(vlrs)) = (u16_at(94), u32_at(96), u32_at(100)) else {
+        return Err(bad("the header is shorter than 227 bytes".into()));
+    };
+    if header_size > len || point_offset > len {
+        return Err(bad(format!(
+            "header size {header_size} or point offset {point_offset} is past the end of the {len}-byte file"
+        )));
+    }
+    let mut at = header_size;
+    for i in 0..vlrs {
+        let length = u16_at(at + 20).ok_or_else(|| bad(format!("VLR {i} starts past the end")))?;
+        at += 54 + length;
+        if at > len {
+            return Err(bad(format!("VLR {i} ends past the end of the file")));
+        }
+    }
+    let minor = bytes.get(25).copied().unwrap_or(0);
+    if minor >= 4 {
+        let (Some(mut evlr_at), Some(evlrs)) = (u64_at(235), u32_at(243)) else {
+            return Err(bad("the LAS 1.4 header is short".into()));
+        };
+        for i in 0..evlrs {
+            let length = u64_at(evlr_at + 20).ok_or_else(|| bad(format!("EVLR {i} starts past the end")))?;
+            evlr_at = evlr_at.saturating_add(60).saturating_add(length);
+            if evlr_at > len {
+                return Err(bad(format!("EVLR {i} declares {length} bytes, past the end of the file")));
+            }
+        }
+    }
+    let compressed = bytes.get(104).is_some_and(|f| f & 0x80 != 0);
+    if compressed {
+        let table = u64_at(point_offset).ok_or_else(|| bad("the LAZ chunk table offset is missing".into()))?;
+        if table != u64::MAX && table != 0 {
+            if table.saturating_add(8) > len {
+                return Err(bad(format!("the LAZ chunk table offset {table} is past the end of the file")));
+            }
+            let chunks = u32_at(table + 4).unwrap_or(0);
+            if chunks.saturating_mul(8) > len {
+                return Err(bad(format!("the LAZ chunk table declares {chunks} chunks")));
+            }
+        }
+    }
+    Ok(())
 }

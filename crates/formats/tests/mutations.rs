@@ -1,0 +1,117 @@
+//! Mutation fuzzing of the readers over real files from `shared/data/`: seeded bit flips, byte
+//! overwrites, truncations and splices. Every mutant must come back as a cloud or as an error,
+//! never a panic, and quickly. (Seeds are fixed, so a failure reproduces; a found crasher
+//! becomes a case here.)
+
+use scanforge_formats::{Limits, read_cloud_file};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+fn data(rel: &str) -> Vec<u8> {
+    std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(rel)).expect(rel)
+}
+
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+fn mutate(seed: &[u8], rng: &mut Rng) -> Vec<u8> {
+    let mut bytes = seed.to_vec();
+    for _ in 0..1 + rng.below(4) {
+        match rng.below(5) {
+            0 => {
+                let i = rng.below(bytes.len());
+                bytes[i] ^= 1 << rng.below(8);
+            }
+            1 => {
+                let i = rng.below(bytes.len());
+                bytes[i] = [0, 0xff, 0x7f, 0x80, b'9', b'-'][rng.below(6)];
+            }
+            2 => bytes.truncate(rng.below(bytes.len())),
+            3 => {
+                // Splice a run of the file elsewhere (duplicated headers, shifted sections).
+                let (a, len) = (rng.below(bytes.len()), 1 + rng.below(64));
+                let run: Vec<u8> = bytes[a..(a + len).min(bytes.len())].to_vec();
+                let at = rng.below(bytes.len());
+                bytes.splice(at..at, run);
+            }
+            _ => {
+                // Large numbers where counts and sizes live (near the start).
+                let i = rng.below(bytes.len().min(2048));
+                let n = 4.min(bytes.len() - i);
+                bytes[i..i + n].fill(0xff);
+            }
+        }
+        if bytes.is_empty() {
+            break;
+        }
+    }
+    bytes
+}
+
+fn survive(name: &str, seed: &[u8], runs: usize) {
+    let limits = Limits { max_points_per_cloud: 5_000_000, ..Limits::default() };
+    let mut rng = Rng(0x5eed ^ seed.len() as u64);
+    let (mut ok, mut refused) = (0, 0);
+    for run in 0..runs {
+        let mutant = mutate(seed, &mut rng);
+        let started = Instant::now();
+        let outcome = std::panic::catch_unwind(|| read_cloud_file(&mutant, name, &limits).map(|(c, _)| c.len()));
+        let took = started.elapsed();
+        match outcome {
+            Ok(Ok(_)) => ok += 1,
+            Ok(Err(e)) => {
+                assert!(!e.to_string().is_empty());
+                refused += 1;
+            }
+            Err(_) => panic!("{name}: mutant {run} made a reader panic"),
+        }
+        assert!(took < Duration::from_secs(5), "{name}: mutant {run} took {took:?}");
+    }
+    eprintln!("{name}: {runs} mutants, {ok} read, {refused} refused with an error");
+}
+
+#[test]
+fn ply_ascii_and_binary_mutants() {
+    let ascii = data("bunny/bun090.ply");
+    survive("bun090.ply", &ascii[..ascii.len().min(200_000)], 300);
+    let (cloud, _) = read_cloud_file(&ascii, "bun090.ply", &Limits::default()).expect("real file");
+    let mut binary = Vec::new();
+    scanforge_formats::ply::write_cloud(&cloud, &mut binary).expect("write");
+    survive("binary.ply", &binary[..binary.len().min(100_000)], 300);
+}
+
+#[test]
+fn laz_mutants() {
+    survive("pine.laz", &data("laz/pine.laz"), 150);
+}
+
+#[test]
+fn e57_mutants() {
+    for file in [
+        "e57/cryinc_tiny_pc_and_images.e57",
+        "e57/cryinc_tinyCartesianFloatRgb.e57",
+        "e57/cryinc_tiny_spherical.e57",
+        "e57/testWithNormals.e57",
+    ] {
+        survive(file, &data(file), 150);
+    }
+}
+
+#[test]
+fn kitti_and_xyz_mutants() {
+    let kitti = data("kitti/000000/velodyne.bin");
+    survive("000000.bin", &kitti[..16 * 4000], 300);
+    survive("points.xyz", b"# x y z r g b\n1.0 2.0 3.0 255 0 0\n4.5 -6 7e2 0 255 0\n-1 -2 -3 0 0 255\n", 300);
+}
