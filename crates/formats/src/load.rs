@@ -276,7 +276,16 @@ fn load_bare_e57(path: &Path, limits: &Limits, mode: LoadMode) -> Result<(Survey
             Ok((Survey::default(), report))
         }
         LoadMode::Full => {
-            let (stations, dropped) = crate::e57::read_e57_from(open()?, limits)?;
+            let size =
+                std::fs::metadata(path).map_err(|e| FormatError::io(format!("reading {}", path.display()), e))?.len();
+            if size > limits.max_total_bytes {
+                return Err(FormatError::TooLarge(Problem::new(format!(
+                    "the E57 file is {size} bytes; the limit is {}",
+                    limits.max_total_bytes
+                ))));
+            }
+            let bytes = std::fs::read(path).map_err(|e| FormatError::io(format!("reading {}", path.display()), e))?;
+            let (stations, dropped) = crate::e57::read_e57(&bytes, limits)?;
             if let Some(empty) = stations.iter().find(|s| s.cloud.is_empty()) {
                 return Err(FormatError::invalid(Problem::new(format!("scan {:?} has no valid points", empty.id))));
             }
