@@ -9,6 +9,7 @@ pub enum CloudFormat {
     E57,
     Xyz,
     Kitti,
+    Pcd,
 }
 
 /// What the bytes are, or an error naming what was found instead. `name` only breaks the tie
@@ -23,15 +24,16 @@ pub fn detect_cloud_format(bytes: &[u8], name: &str) -> Result<CloudFormat, Form
     if bytes.starts_with(b"ASTM-E57") {
         return Ok(CloudFormat::E57);
     }
-    let message = if bytes.starts_with(b"# .PCD") || bytes.starts_with(b"VERSION") {
-        "PCD clouds are not supported yet; this version reads PLY, LAS/LAZ, E57, XYZ and KITTI .bin".to_string()
-    } else if crate::xyz::looks_like_xyz(bytes) {
+    if bytes.starts_with(b"# .PCD") || bytes.starts_with(b"VERSION") || bytes.starts_with(b"FIELDS") {
+        return Ok(CloudFormat::Pcd);
+    }
+    let message = if crate::xyz::looks_like_xyz(bytes) {
         return Ok(CloudFormat::Xyz);
     } else if name.to_ascii_lowercase().ends_with(".bin") && crate::kitti::looks_like_kitti(bytes) {
         return Ok(CloudFormat::Kitti);
     } else {
         format!(
-            "not a recognised point-cloud format (starts with {:?}); expected PLY, LAS/LAZ, E57, XYZ text or KITTI .bin",
+            "not a recognised point-cloud format (starts with {:?}); expected PLY, LAS/LAZ, E57, PCD, XYZ text or KITTI .bin",
             String::from_utf8_lossy(&bytes[..bytes.len().min(8)])
         )
     };

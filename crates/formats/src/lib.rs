@@ -13,6 +13,7 @@ pub mod las;
 mod limits;
 pub(crate) mod load;
 mod manifest;
+pub mod pcd;
 pub mod ply;
 pub mod writers;
 pub mod xyz;

@@ -153,7 +153,7 @@ fn check_cloud_header(archive: &Archive, name: &str, limits: &Limits) -> Result<
     let prefix = archive.read_prefix(name, limits.max_header_bytes as u64 + 1)?;
     match detect_cloud_format(&prefix, name)? {
         // Formats whose headers this version does not check cheaply are decoded in full.
-        CloudFormat::Las | CloudFormat::E57 | CloudFormat::Xyz | CloudFormat::Kitti => {
+        CloudFormat::Las | CloudFormat::E57 | CloudFormat::Xyz | CloudFormat::Kitti | CloudFormat::Pcd => {
             let bytes = archive.read(name)?;
             let (cloud, dropped) = read_cloud_file(&bytes, name, limits)?;
             Ok((cloud.len() + dropped) as u64)
@@ -237,6 +237,7 @@ pub fn read_cloud_file(bytes: &[u8], name: &str, limits: &Limits) -> Result<(Poi
         CloudFormat::Las => finite(crate::las::read_las(bytes, limits)?),
         CloudFormat::Kitti => finite(crate::kitti::read_kitti(bytes, limits)?),
         CloudFormat::Xyz => crate::xyz::read_xyz(bytes, limits),
+        CloudFormat::Pcd => crate::pcd::read_pcd(bytes, limits),
         CloudFormat::E57 => {
             let (stations, dropped) = crate::e57::read_e57(bytes, limits)?;
             let mut cloud = PointCloud::default();

@@ -115,3 +115,19 @@ fn kitti_and_xyz_mutants() {
     survive("000000.bin", &kitti[..16 * 4000], 300);
     survive("points.xyz", b"# x y z r g b\n1.0 2.0 3.0 255 0 0\n4.5 -6 7e2 0 255 0\n-1 -2 -3 0 0 255\n", 300);
 }
+
+#[test]
+fn pcd_mutants() {
+    // No PCD ships in shared/data: a binary PCD of the real bun090 points, with VIEWPOINT.
+    let (cloud, _) = read_cloud_file(&data("bunny/bun090.ply"), "bun090.ply", &Limits::default()).expect("real file");
+    let n = cloud.len().min(3000);
+    let mut pcd = format!("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n").into_bytes();
+    for p in &cloud.positions[..n] {
+        for v in p {
+            pcd.extend_from_slice(&(*v as f32).to_le_bytes());
+        }
+    }
+    let (back, _) = read_cloud_file(&pcd, "bun090.pcd", &Limits::default()).expect("the unmutated PCD reads");
+    assert_eq!(back.len(), n);
+    survive("bun090.pcd", &pcd, 300);
+}
