@@ -97,6 +97,43 @@ enum Command {
         #[command(subcommand)]
         what: BenchWhat,
     },
+    /// Simulate a survey: a procedural indoor scene scanned by the height-adjustable rig
+    /// (Li et al. §3.2); writes a scan archive with ground truth and prints a JSON summary.
+    Simulate {
+        #[arg(long, default_value = "office")]
+        scene: scanforge_sim::scenes::SceneKind,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Rays per station (the scanner's resolution follows).
+        #[arg(long, default_value_t = 200_000)]
+        points_per_station: usize,
+        /// `paper` (360° × 270°), or a spinning `vlp16`, `hdl32`, `hdl64`.
+        #[arg(long, default_value = "paper")]
+        lidar: String,
+        /// `fixed` (1.90 m) or `adaptive` (extra lowered and raised acquisitions at convex parts).
+        #[arg(long, default_value = "fixed")]
+        heights: String,
+        /// The adaptive rule's reference distance, mm (§3.2: 10).
+        #[arg(long, default_value_t = 10.0)]
+        reference_mm: f64,
+        /// Range noise, mm (1 σ).
+        #[arg(long, default_value_t = 3.0)]
+        noise_mm: f64,
+        /// Pose drift per station, "DEGREES,METRES" (random walk in yaw and position).
+        #[arg(long)]
+        pose_drift: Option<String>,
+        /// Equirectangular panoramas per station, "WxH".
+        #[arg(long)]
+        panoramas: Option<String>,
+        /// Distance between stations along the path, m.
+        #[arg(long, default_value_t = 2.0)]
+        spacing_m: f64,
+        /// Integrity threshold τ, mm.
+        #[arg(long, default_value_t = 10.0)]
+        tau_mm: f64,
+    },
     /// Write the built-in sample archive (a furnished room scanned from two stations).
     Sample {
         #[arg(long)]
@@ -258,6 +295,53 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Token { action, data_dir } => runtime()?.block_on(token(action, &data_dir)),
         Command::Bench { what: BenchWhat::Read { files, repeat } } => bench_read(&files, repeat),
+        Command::Simulate {
+            scene,
+            out,
+            seed,
+            points_per_station,
+            lidar,
+            heights,
+            reference_mm,
+            noise_mm,
+            pose_drift,
+            panoramas,
+            spacing_m,
+            tau_mm,
+        } => {
+            use scanforge_sim::rig::{Heights, Lidar};
+            let mut o = scanforge_sim::simulate::Options::new(scene);
+            o.seed = seed;
+            o.lidar = match lidar.as_str() {
+                "paper" => Lidar::paper(points_per_station),
+                "vlp16" => Lidar::rings(16, points_per_station),
+                "hdl32" => Lidar::rings(32, points_per_station),
+                "hdl64" => Lidar::rings(64, points_per_station),
+                other => anyhow::bail!("unknown lidar {other:?}; expected paper, vlp16, hdl32 or hdl64"),
+            };
+            o.lidar.noise_m = noise_mm / 1000.0;
+            o.heights = match heights.as_str() {
+                "fixed" => Heights::Fixed,
+                "adaptive" => Heights::Adaptive,
+                other => anyhow::bail!("--heights {other:?}; expected fixed or adaptive"),
+            };
+            o.reference_m = reference_mm / 1000.0;
+            o.spacing_m = spacing_m;
+            o.tau_m = tau_mm / 1000.0;
+            if let Some(d) = pose_drift {
+                let (deg, m) = d.split_once(',').ok_or_else(|| anyhow::anyhow!("--pose-drift takes DEGREES,METRES"))?;
+                (o.drift_deg, o.drift_m) = (deg.trim().parse()?, m.trim().parse()?);
+            }
+            if let Some(p) = panoramas {
+                let (w, h) =
+                    p.split_once('x').ok_or_else(|| anyhow::anyhow!("--panoramas takes WxH, e.g. 1024x512"))?;
+                o.panorama = Some((w.parse()?, h.parse()?));
+            }
+            let (bytes, summary) = scanforge_sim::simulate::simulate(&o)?;
+            std::fs::write(&out, bytes).with_context(|| format!("writing {}", out.display()))?;
+            println!("{}", serde_json::to_string_pretty(&summary)?);
+            Ok(())
+        }
         Command::Run { archive, out, config } => run_archive(&archive, &out, config.as_deref()),
         Command::Inspect { file, json } => {
             let inspection = scanforge_formats::inspect::inspect(&file, &scanforge_formats::Limits::default())

@@ -273,14 +273,19 @@ pub async fn run_worker(
     Ok(())
 }
 
-/// Queues the generated two-station sample so a fresh install shows a finished job.
+/// Queues a simulated office survey so a fresh install shows a finished job.
 async fn enqueue_sample(state: &AppState) -> anyhow::Result<()> {
     let any = state.queue.list(&scanforge_worker::ListFilter { limit: 1, ..Default::default() }).await?;
     if !any.is_empty() {
         return Ok(());
     }
     let path = state.store.incoming_path()?;
-    let bytes = scanforge_sim::sample::two_station_room_archive(7)?;
+    // A simulated office: six stations of the rig at 1.90 m with panoramas and ground truth.
+    let mut sim = scanforge_sim::simulate::Options::new(scanforge_sim::scenes::SceneKind::Office);
+    sim.lidar = scanforge_sim::rig::Lidar::paper(60_000);
+    sim.panorama = Some((512, 256));
+    sim.integrity_samples = 20_000;
+    let (bytes, _) = scanforge_sim::simulate::simulate(&sim)?;
     tokio::fs::write(&path, &bytes).await?;
     let id = uuid::Uuid::now_v7().to_string();
     state.store.put_input(&id, &path).await?;
@@ -290,7 +295,7 @@ async fn enqueue_sample(state: &AppState) -> anyhow::Result<()> {
             id,
             tenant: "local".into(),
             config: serde_json::json!({}),
-            input_name: Some("sample-two-station-room.zip".into()),
+            input_name: Some("sample-simulated-office.zip".into()),
             input_bytes: bytes.len() as u64,
             max_attempts: state.limits.max_attempts,
             idempotency_key: None,

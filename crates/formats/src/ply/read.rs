@@ -20,6 +20,8 @@ struct VertexRoles {
     color: Option<([usize; 3], ScalarType)>,
     intensity: Option<usize>,
     normal: Option<[usize; 3]>,
+    ring: Option<usize>,
+    time: Option<usize>,
 }
 
 impl VertexRoles {
@@ -52,7 +54,9 @@ impl VertexRoles {
             .filter(|&i| scalar(i).is_some());
         let normal = triple([&["nx", "normal_x"], &["ny", "normal_y"], &["nz", "normal_z"]])
             .filter(|n| n.iter().all(|&i| scalar(i).is_some()));
-        Ok(VertexRoles { xyz, color, intensity, normal })
+        let ring = find(&["ring", "laser_id"]).filter(|&i| scalar(i).is_some());
+        let time = find(&["time", "timestamp", "gps_time"]).filter(|&i| scalar(i).is_some());
+        Ok(VertexRoles { xyz, color, intensity, normal, ring, time })
     }
 }
 
@@ -62,6 +66,8 @@ struct VertexColumns {
     colors: Option<Vec<[u8; 3]>>,
     intensity: Option<Vec<f32>>,
     normals: Option<Vec<[f32; 3]>>,
+    ring: Option<Vec<u16>>,
+    time: Option<Vec<f64>>,
 }
 
 impl VertexColumns {
@@ -71,6 +77,8 @@ impl VertexColumns {
             colors: roles.color.map(|_| Vec::with_capacity(capacity)),
             intensity: roles.intensity.map(|_| Vec::with_capacity(capacity)),
             normals: roles.normal.map(|_| Vec::with_capacity(capacity)),
+            ring: roles.ring.map(|_| Vec::with_capacity(capacity)),
+            time: roles.time.map(|_| Vec::with_capacity(capacity)),
         }
     }
 
@@ -85,6 +93,12 @@ impl VertexColumns {
         }
         if let (Some(col), Some(idx)) = (self.normals.as_mut(), roles.normal) {
             col.push(idx.map(|i| values[i] as f32));
+        }
+        if let (Some(col), Some(i)) = (self.ring.as_mut(), roles.ring) {
+            col.push(values[i].clamp(0.0, u16::MAX as f64) as u16);
+        }
+        if let (Some(col), Some(i)) = (self.time.as_mut(), roles.time) {
+            col.push(values[i]);
         }
     }
 }
@@ -136,6 +150,8 @@ pub fn read_ply(bytes: &[u8], limits: &Limits) -> Result<PlyData, FormatError> {
         colors: cols.colors,
         intensity: cols.intensity,
         normals: cols.normals,
+        ring: cols.ring,
+        time: cols.time,
         ..Default::default()
     };
     let vertex_count = cloud.len();

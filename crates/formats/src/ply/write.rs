@@ -15,6 +15,12 @@ pub fn write_cloud(cloud: &PointCloud, out: &mut impl Write) -> io::Result<()> {
     if cloud.normals.is_some() {
         out.write_all(b"property float nx\nproperty float ny\nproperty float nz\n")?;
     }
+    if cloud.ring.is_some() {
+        out.write_all(b"property ushort ring\n")?;
+    }
+    if cloud.time.is_some() {
+        out.write_all(b"property double time\n")?;
+    }
     out.write_all(b"end_header\n")?;
     write_vertices(cloud, out)
 }
@@ -56,6 +62,12 @@ fn write_vertices(cloud: &PointCloud, out: &mut impl Write) -> io::Result<()> {
                 buf.extend_from_slice(&c.to_le_bytes());
             }
         }
+        if let Some(ring) = &cloud.ring {
+            buf.extend_from_slice(&ring[i].to_le_bytes());
+        }
+        if let Some(time) = &cloud.time {
+            buf.extend_from_slice(&time[i].to_le_bytes());
+        }
         if buf.len() >= 60 * 1024 {
             out.write_all(&buf)?;
             buf.clear();
@@ -76,6 +88,8 @@ mod tests {
             colors: Some(vec![[255, 0, 10], [1, 2, 3], [40, 50, 60]]),
             intensity: Some(vec![0.5, 1.0, 0.0]),
             normals: Some(vec![[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+            ring: Some(vec![0, 63, 7]),
+            time: Some(vec![0.0, 0.05, 1e9 + 0.125]),
             ..Default::default()
         }
     }

@@ -1,0 +1,114 @@
+//! `scanforge simulate`: deterministic archives with ground truth that the service ingests, and
+//! the reconstruction paper's claim as a number: height-adjusted acquisition raises integrity.
+
+mod common;
+
+use common::*;
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+fn simulate(out: &Path, args: &[&str]) -> serde_json::Value {
+    let run = Command::new(BIN).arg("simulate").arg("--out").arg(out).args(args).output().expect("simulate");
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    serde_json::from_slice(&run.stdout).expect("JSON summary")
+}
+
+#[test]
+fn the_same_arguments_give_the_same_bytes() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let args = [
+        "--scene",
+        "corridor",
+        "--points-per-station",
+        "20000",
+        "--seed",
+        "5",
+        "--pose-drift",
+        "0.5,0.02",
+        "--panoramas",
+        "64x32",
+    ];
+    let (a, b) = (tmp.path().join("a.zip"), tmp.path().join("b.zip"));
+    simulate(&a, &args);
+    simulate(&b, &args);
+    assert_eq!(std::fs::read(&a).expect("a"), std::fs::read(&b).expect("b"));
+    let other = tmp.path().join("c.zip");
+    simulate(&other, &["--scene", "corridor", "--points-per-station", "20000", "--seed", "6"]);
+    assert_ne!(std::fs::read(&a).expect("a"), std::fs::read(&other).expect("c"));
+}
+
+#[test]
+fn adaptive_heights_raise_integrity_on_the_office() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let fixed = simulate(
+        &tmp.path().join("f.zip"),
+        &["--scene", "office", "--points-per-station", "60000", "--heights", "fixed"],
+    );
+    let adaptive = simulate(
+        &tmp.path().join("a.zip"),
+        &["--scene", "office", "--points-per-station", "60000", "--heights", "adaptive"],
+    );
+    let (f, a) = (fixed["integrity"].as_f64().expect("f"), adaptive["integrity"].as_f64().expect("a"));
+    eprintln!(
+        "office integrity at 10 mm: fixed {f:.3} ({} points), adaptive {a:.3} ({} points)",
+        fixed["points"], adaptive["points"]
+    );
+    assert!(a > f + 0.05, "adaptive {a} vs fixed {f}");
+    assert!(adaptive["points"].as_u64() > fixed["points"].as_u64(), "at the cost of more points");
+    assert_eq!(fixed["heights_used_m"], serde_json::json!([1.9]));
+    assert_eq!(adaptive["heights_used_m"], serde_json::json!([0.6, 1.9, 2.4]));
+    // A reference so large that no station triggers adds nothing.
+    let coarse = simulate(
+        &tmp.path().join("c.zip"),
+        &["--scene", "office", "--points-per-station", "60000", "--heights", "adaptive", "--reference-mm", "200"],
+    );
+    assert_eq!(coarse["stations"], fixed["stations"]);
+}
+
+#[test]
+fn a_simulated_archive_with_panoramas_is_ingested_and_processed_by_the_service() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let archive = tmp.path().join("office.zip");
+    let summary = simulate(
+        &archive,
+        &["--scene", "office", "--points-per-station", "40000", "--panoramas", "128x64", "--pose-drift", "0.2,0.01"],
+    );
+    let out = Command::new(BIN).args(["inspect", "--json"]).arg(&archive).output().expect("inspect");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(info["points"], summary["points"]);
+    assert_eq!(info["stations"].as_array().map(Vec::len), summary["stations"].as_u64().map(|n| n as usize));
+    assert_eq!(info["stations"][0]["images"][0]["camera"], "equirectangular");
+    assert_eq!(info["stations"][0]["attributes"], serde_json::json!(["x", "y", "z", "intensity", "ring", "time"]));
+    assert!(info["ground_truth"]["mesh_faces"].as_u64() > Some(5000));
+    assert_eq!(info["ground_truth"]["poses"], summary["stations"]);
+
+    let server = Server::start(&tmp.path().join("data"), 1);
+    let (status, job) = upload(&server, &archive, None);
+    assert_eq!(status, 202, "{job}");
+    let id = job["id"].as_str().expect("id").to_string();
+    assert_eq!(wait_for_job(&server, &id, Duration::from_secs(300))["state"], "succeeded");
+    let metrics: serde_json::Value =
+        client().get(server.url(&format!("/api/v1/jobs/{id}/metrics"))).send().expect("metrics").json().expect("json");
+    // The drifted poses are what registration will fix; the pose errors are reported now.
+    let poses = metrics["ground_truth"]["poses"].as_array().expect("pose errors");
+    assert_eq!(poses.len() as u64, summary["stations"].as_u64().expect("n"));
+    assert!(poses.iter().any(|p| p["translation_m"].as_f64() > Some(0.0)), "drift is visible");
+    server.stop();
+}
+
+#[test]
+fn the_warehouse_has_a_realistic_triangle_count() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let s = simulate(
+        &tmp.path().join("w.zip"),
+        &["--scene", "warehouse", "--points-per-station", "20000", "--spacing-m", "30"],
+    );
+    assert!(s["triangles"].as_u64() > Some(100_000), "{}", s["triangles"]);
+    eprintln!(
+        "warehouse: {} triangles, {:.0} rays/s (this build)",
+        s["triangles"],
+        s["rays_per_second"].as_f64().unwrap_or(0.0)
+    );
+}
