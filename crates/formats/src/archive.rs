@@ -90,20 +90,8 @@ impl Archive {
             if entry.is_dir() {
                 continue;
             }
-            let name = match normalise_entry_name(&raw_name) {
-                Ok(name) => name,
-                Err(message) => {
-                    problems.push(Problem::in_file(&raw_name, message));
-                    continue;
-                }
-            };
             let size = entry.size();
-            if size > limits.max_entry_bytes {
-                return Err(FormatError::TooLarge(Problem::in_file(
-                    &name,
-                    format!("entry decompresses to {size} bytes; the limit is {}", limits.max_entry_bytes),
-                )));
-            }
+            let Some(name) = admit(&raw_name, size, limits, &mut problems)? else { continue };
             check_ratio(&name, size, entry.compressed_size(), limits)?;
             declared_total = declared_total.saturating_add(size);
             if entries.insert(name.clone(), (index, size)).is_some() {
@@ -178,20 +166,8 @@ impl Archive {
                 problems.push(Problem::in_file(&raw_name, "only regular files are allowed in an archive"));
                 continue;
             }
-            let name = match normalise_entry_name(&raw_name) {
-                Ok(name) => name,
-                Err(message) => {
-                    problems.push(Problem::in_file(&raw_name, message));
-                    continue;
-                }
-            };
             let size = entry.size();
-            if size > limits.max_entry_bytes {
-                return Err(FormatError::TooLarge(Problem::in_file(
-                    &name,
-                    format!("entry is {size} bytes; the limit is {}", limits.max_entry_bytes),
-                )));
-            }
+            let Some(name) = admit(&raw_name, size, limits, &mut problems)? else { continue };
             total = total.saturating_add(size);
             if entries.insert(name.clone(), (entry.raw_file_position() as usize, size)).is_some() {
                 problems.push(Problem::in_file(&name, "the archive holds this name twice"));
@@ -321,6 +297,30 @@ fn check_ratio(name: &str, size: u64, compressed: u64, limits: &Limits) -> Resul
         )));
     }
     Ok(())
+}
+
+/// An entry's normalised name, or `None` with the problem recorded; an entry larger than the
+/// per-entry cap stops the whole archive (zip and tar alike).
+fn admit(
+    raw_name: &str,
+    size: u64,
+    limits: &Limits,
+    problems: &mut Vec<Problem>,
+) -> Result<Option<String>, FormatError> {
+    let name = match normalise_entry_name(raw_name) {
+        Ok(name) => name,
+        Err(message) => {
+            problems.push(Problem::in_file(raw_name, message));
+            return Ok(None);
+        }
+    };
+    if size > limits.max_entry_bytes {
+        return Err(FormatError::TooLarge(Problem::in_file(
+            &name,
+            format!("entry holds {size} bytes; the limit is {}", limits.max_entry_bytes),
+        )));
+    }
+    Ok(Some(name))
 }
 
 /// A relative, forward-slash path with no `.`/`..` segments, or a message saying why not.

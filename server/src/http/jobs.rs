@@ -119,10 +119,7 @@ pub(crate) async fn accept(state: &AppState, tenant: &str, s: Submission) -> Res
     let in_config =
         config.as_object_mut().and_then(|o| o.remove("webhook_url")).and_then(|v| v.as_str().map(str::to_string));
     let webhook_url = s.webhook_url.or(in_config).filter(|u| !u.trim().is_empty());
-    serde_json::from_value::<PipelineConfig>(config.clone())
-        .map_err(|e| e.to_string())
-        .and_then(|c| c.validate().map_err(|e| e.to_string()))
-        .map_err(|e| refused(ApiError::bad_request("config_invalid", format!("invalid configuration: {e}"))))?;
+    check_config(&config).map_err(refused)?;
     if let Some(url) = &webhook_url {
         scanforge_worker::webhook::check_url(url, state.allow_private_webhooks)
             .await
@@ -172,6 +169,14 @@ pub(crate) async fn accept(state: &AppState, tenant: &str, s: Submission) -> Res
     state.wake.notify_one();
     tracing::info!(job = %id, tenant, bytes, "job queued");
     Ok((StatusCode::ACCEPTED, job))
+}
+
+/// A job configuration the pipeline accepts, or 400 naming the offending key or value.
+pub(crate) fn check_config(config: &serde_json::Value) -> Result<(), ApiError> {
+    serde_json::from_value::<PipelineConfig>(config.clone())
+        .map_err(|e| e.to_string())
+        .and_then(|c| c.validate().map_err(|e| e.to_string()))
+        .map_err(|e| ApiError::bad_request("config_invalid", format!("invalid configuration: {e}")))
 }
 
 /// Refuses an upload of `incoming` bytes when the disk would be left with less than the floor.

@@ -3,7 +3,7 @@
 //! range may start before what was received, so a retried chunk is idempotent), then commit it
 //! into a job, validated like a direct upload.
 
-use super::jobs::{Submission, accept, check_disk, job_response};
+use super::jobs::{Submission, accept, check_config, check_disk, job_response};
 use super::upload::IncomingFile;
 use crate::AppState;
 use crate::auth::Tenant;
@@ -74,10 +74,7 @@ async fn create_upload(
     }
     // Checked now, not at commit: a client should not send gigabytes to learn its config is wrong.
     let mut config = req.config.unwrap_or_else(|| serde_json::json!({}));
-    serde_json::from_value::<scanforge_pipeline::PipelineConfig>(config.clone())
-        .map_err(|e| e.to_string())
-        .and_then(|c| c.validate().map_err(|e| e.to_string()))
-        .map_err(|e| ApiError::bad_request("config_invalid", format!("invalid configuration: {e}")))?;
+    check_config(&config)?;
     if let Some(url) = req.webhook_url {
         scanforge_worker::webhook::check_url(&url, state.allow_private_webhooks)
             .await
