@@ -171,7 +171,13 @@ fn the_real_client_renders_bunny_and_sample_scenes_and_nothing_without_a_job() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let (bunny, sample) = (tmp.path().join("bunny.zip"), tmp.path().join("sample.zip"));
     bunny_archive(&bunny);
-    sample_archive(&sample);
+    // A simulator job: the office scanned by the rig.
+    let sim = Command::new(BIN)
+        .args(["simulate", "--scene", "office", "--points-per-station", "40000", "--out"])
+        .arg(&sample)
+        .output()
+        .expect("simulate");
+    assert!(sim.status.success(), "{}", String::from_utf8_lossy(&sim.stderr));
     let server = Server::start(&tmp.path().join("data"), 1);
     let bunny_id = finished_job(&server, &bunny);
     let sample_id = finished_job(&server, &sample);
@@ -186,8 +192,8 @@ fn the_real_client_renders_bunny_and_sample_scenes_and_nothing_without_a_job() {
     let shot = tmp.path().join("sample.png");
     screenshot(&server.url(&format!("/viewer/{sample_id}/")), &shot);
     let (coloured, _) = coloured_pixels(&shot, CENTRE);
-    eprintln!("sample viewer: {coloured} coloured pixels");
-    assert!(coloured > 5_000, "the room's furniture shows ({coloured} coloured pixels)");
+    eprintln!("simulated office viewer: {coloured} coloured pixels");
+    assert!(coloured > 5_000, "the office's furniture shows ({coloured} coloured pixels)");
 
     // Negative control: a job that does not exist renders nothing.
     let shot = tmp.path().join("none.png");

@@ -153,11 +153,17 @@ pub async fn serve(options: ServeOptions) -> anyhow::Result<()> {
     if purged > 0 {
         tracing::info!(purged, "removed uploads that were never accepted");
     }
-    let rescued = opened.queue.rescue_expired().await?;
-    if rescued > 0 {
-        tracing::info!(rescued, "jobs whose worker stopped were put back in the queue");
-    }
     let notifier = Notifier::new(opened.queue.clone(), options.webhooks.clone());
+    let rescued = opened.queue.rescue_expired().await?;
+    if !rescued.is_empty() {
+        tracing::info!(
+            rescued = rescued.len(),
+            "jobs whose worker stopped were put back in the queue (or failed after their last attempt)"
+        );
+    }
+    for job in rescued.into_iter().filter(|j| j.state.is_terminal()) {
+        notifier.job_ended(job);
+    }
     let state = AppState {
         queue: opened.queue.clone(),
         store: opened.store.clone(),

@@ -110,8 +110,16 @@ impl Workers {
             let mut shutdown = shutdown.clone();
             set.spawn(async move {
                 loop {
-                    if let Err(e) = me.queue.rescue_expired().await {
-                        tracing::warn!(error = %e, "rescuing expired leases failed");
+                    match me.queue.rescue_expired().await {
+                        Ok(jobs) => {
+                            for job in jobs.into_iter().filter(|j| j.state.is_terminal()) {
+                                tracing::warn!(job = %job.id, "failed after its last attempt's worker stopped");
+                                if let Some(notifier) = &me.notifier {
+                                    notifier.job_ended(job);
+                                }
+                            }
+                        }
+                        Err(e) => tracing::warn!(error = %e, "rescuing expired leases failed"),
                     }
                     tokio::select! {
                         _ = tokio::time::sleep(me.config.lease / 3) => {}

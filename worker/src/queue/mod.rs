@@ -171,8 +171,8 @@ pub trait JobQueue: Send + Sync {
     /// Gives the job back without spending the attempt (graceful shutdown).
     async fn release(&self, lease: &Lease) -> Result<(), QueueError>;
     /// Running jobs whose lease expired go back to `retrying`, or to `failed` after their last
-    /// attempt. Returns how many were rescued.
-    async fn rescue_expired(&self) -> Result<u64, QueueError>;
+    /// attempt. Returns the jobs it changed (those now `failed` have ended and are announced).
+    async fn rescue_expired(&self) -> Result<Vec<Job>, QueueError>;
 
     /// Cancels a queued job at once; marks a running one so its worker stops it.
     async fn request_cancel(&self, id: &str) -> Result<Job, QueueError>;

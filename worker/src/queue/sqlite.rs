@@ -236,20 +236,18 @@ impl JobQueue for SqliteQueue {
         self.fenced(q, lease).await
     }
 
-    async fn rescue_expired(&self) -> Result<u64, QueueError> {
+    async fn rescue_expired(&self) -> Result<Vec<Job>, QueueError> {
         let now = self.clock.now_ms();
-        let done = sqlx::query(
+        let sql = format!(
             "UPDATE jobs SET state = CASE WHEN attempt < max_attempts THEN 'retrying' ELSE 'failed' END,
                     finished_at = CASE WHEN attempt < max_attempts THEN NULL ELSE ?1 END,
                     run_after = ?1, error = 'the worker running this attempt stopped (lease expired)',
                     errors = json_insert(errors, '$[#]', json_object('attempt', attempt, 'error', 'lease expired', 'at', ?1)),
                     lease_owner = NULL, lease_token = NULL, lease_expires_at = NULL
-             WHERE state = 'running' AND lease_expires_at < ?1",
-        )
-        .bind(now)
-        .execute(&self.pool)
-        .await?;
-        Ok(done.rows_affected())
+             WHERE state = 'running' AND lease_expires_at < ?1 RETURNING {COLUMNS}"
+        );
+        let rows = sqlx::query(&sql).bind(now).fetch_all(&self.pool).await?;
+        rows.iter().map(job_from_row).collect()
     }
 
     async fn request_cancel(&self, id: &str) -> Result<Job, QueueError> {
@@ -490,7 +488,7 @@ mod tests {
         let first = q.claim("w1", Duration::from_secs(30)).await.expect("claim").expect("a job");
         assert_eq!(first.job.attempt, 1);
         clock.advance(31_000);
-        assert_eq!(q.rescue_expired().await.expect("rescue"), 1);
+        assert_eq!(q.rescue_expired().await.expect("rescue").len(), 1);
         assert_eq!(q.get("job-1").await.expect("get").expect("exists").state, JobState::Retrying);
         // The first worker wakes up: its completion is fenced off.
         assert!(matches!(q.succeed(&first, &ProgressUpdate::default()).await, Err(QueueError::LeaseLost(_))));
@@ -499,7 +497,12 @@ mod tests {
         let second = q.claim("w2", Duration::from_secs(30)).await.expect("claim").expect("retry");
         assert_eq!(second.job.attempt, 2);
         clock.advance(31_000);
-        q.rescue_expired().await.expect("rescue");
+        let rescued = q.rescue_expired().await.expect("rescue");
+        assert_eq!(
+            rescued.iter().map(|j| j.state).collect::<Vec<_>>(),
+            [JobState::Failed],
+            "the rescuer reports what it ended"
+        );
         let job = q.get("job-1").await.expect("get").expect("exists");
         assert_eq!((job.state, job.finished_at.is_some()), (JobState::Failed, true));
     }
@@ -514,7 +517,7 @@ mod tests {
         clock.advance(20_000);
         assert!(!q.heartbeat(&lease, &update, Duration::from_secs(30)).await.expect("beat"));
         clock.advance(20_000);
-        assert_eq!(q.rescue_expired().await.expect("rescue"), 0, "the heartbeat kept the lease");
+        assert_eq!(q.rescue_expired().await.expect("rescue").len(), 0, "the heartbeat kept the lease");
         let job = q.get("job-1").await.expect("get").expect("exists");
         assert_eq!((job.stage.as_deref(), job.progress), (Some("thin"), 0.5));
         q.succeed(&lease, &update).await.expect("succeed");
