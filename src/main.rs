@@ -127,6 +127,9 @@ enum Command {
         /// Equirectangular panoramas per station, "WxH".
         #[arg(long)]
         panoramas: Option<String>,
+        /// `auto` (the scene's own path) or a JSON file of floor waypoints `[[x, y], …]` in metres.
+        #[arg(long, default_value = "auto")]
+        path: String,
         /// Distance between stations along the path, m.
         #[arg(long, default_value_t = 2.0)]
         spacing_m: f64,
@@ -308,6 +311,7 @@ fn run(cli: Cli) -> Result<()> {
             panoramas,
             spacing_m,
             tau_mm,
+            path,
         } => {
             use scanforge_sim::rig::{Heights, Lidar};
             let mut o = scanforge_sim::simulate::Options::new(scene);
@@ -327,6 +331,15 @@ fn run(cli: Cli) -> Result<()> {
             };
             o.reference_m = reference_mm / 1000.0;
             o.spacing_m = spacing_m;
+            if path != "auto" {
+                let text = std::fs::read_to_string(&path).with_context(|| format!("reading the path file {path}"))?;
+                let points: Vec<[f64; 2]> = serde_json::from_str(&text)
+                    .with_context(|| format!("{path}: expected a JSON list of [x, y] waypoints"))?;
+                if points.len() < 2 {
+                    anyhow::bail!("{path}: a path needs at least two waypoints");
+                }
+                o.path = Some(points);
+            }
             o.tau_m = tau_mm / 1000.0;
             if let Some(d) = pose_drift {
                 let (deg, m) = d.split_once(',').ok_or_else(|| anyhow::anyhow!("--pose-drift takes DEGREES,METRES"))?;

@@ -112,3 +112,24 @@ fn the_warehouse_has_a_realistic_triangle_count() {
         s["rays_per_second"].as_f64().unwrap_or(0.0)
     );
 }
+
+#[test]
+fn a_path_file_sets_the_stations() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let path = tmp.path().join("path.json");
+    std::fs::write(&path, "[[1, 1], [7, 1]]").expect("write");
+    let s = simulate(
+        &tmp.path().join("p.zip"),
+        &["--scene", "office", "--points-per-station", "10000", "--path", path.to_str().expect("utf8")],
+    );
+    // 6 m at 2 m spacing: stations at x = 1, 3, 5 and the end point 7.
+    assert_eq!((s["path_stations"].as_u64(), s["stations"].as_u64()), (Some(4), Some(4)));
+    let bad = Command::new(BIN)
+        .args(["simulate", "--out"])
+        .arg(tmp.path().join("q.zip"))
+        .args(["--path", "/nonexistent/path.json"])
+        .output()
+        .expect("run");
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("reading the path file"));
+}

@@ -27,6 +27,8 @@ pub struct Options {
     /// Equirectangular panorama size per main station, or none.
     pub panorama: Option<(u32, u32)>,
     pub spacing_m: f64,
+    /// Waypoints to drive instead of the scene's own path (`--path FILE`).
+    pub path: Option<Vec<[f64; 2]>>,
     /// Integrity threshold τ and the number of surface samples it is measured on.
     pub tau_m: f64,
     pub integrity_samples: usize,
@@ -44,6 +46,7 @@ impl Options {
             drift_m: 0.0,
             panorama: None,
             spacing_m: 2.0,
+            path: None,
             tau_m: 0.010,
             integrity_samples: 100_000,
         }
@@ -87,7 +90,7 @@ pub fn simulate(options: &Options) -> std::io::Result<(Vec<u8>, Summary)> {
     let mut clouds: Vec<(String, PointCloud, Pose, Pose)> = Vec::new();
     let mut drift = Pose::identity();
     let (mut rays, mut seconds) = (0usize, 0.0f64);
-    let path = rig::stations_along(&site.path, options.spacing_m);
+    let path = rig::stations_along(options.path.as_deref().unwrap_or(&site.path), options.spacing_m);
     for (k, &(xy, yaw)) in path.iter().enumerate() {
         // IMU-like drift: a random walk in yaw and position, carried from station to station.
         if options.drift_deg > 0.0 || options.drift_m > 0.0 {
