@@ -80,7 +80,10 @@ fn a_simulated_archive_with_panoramas_is_ingested_and_processed_by_the_service()
     assert_eq!(info["points"], summary["points"]);
     assert_eq!(info["stations"].as_array().map(Vec::len), summary["stations"].as_u64().map(|n| n as usize));
     assert_eq!(info["stations"][0]["images"][0]["camera"], "equirectangular");
-    assert_eq!(info["stations"][0]["attributes"], serde_json::json!(["x", "y", "z", "intensity", "ring", "time"]));
+    assert_eq!(
+        info["stations"][0]["attributes"],
+        serde_json::json!(["x", "y", "z", "intensity", "ring", "time", "range", "incidence_deg"])
+    );
     assert!(info["ground_truth"]["mesh_faces"].as_u64() > Some(5000));
     assert_eq!(info["ground_truth"]["poses"], summary["stations"]);
 

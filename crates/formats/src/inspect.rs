@@ -25,7 +25,7 @@ pub struct StationSummary {
     pub points: usize,
     /// In the station's sensor frame, metres.
     pub bounds: Option<Aabb>,
-    pub attributes: Vec<&'static str>,
+    pub attributes: Vec<String>,
     pub images: Vec<ImageSummary>,
     /// Sensor → world, row-major 4×4.
     pub pose: [[f64; 4]; 4],

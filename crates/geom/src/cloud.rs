@@ -15,6 +15,9 @@ pub struct PointCloud {
     pub time: Option<Vec<f64>>,
     /// Row and column in the scanner's grid (structured scans: E57 rowIndex/columnIndex).
     pub row_col: Option<Vec<[i32; 2]>>,
+    /// Further named scalars per point (range, incidence angle, confidence, …), each as long as
+    /// `positions`; carried through thinning-free stages and written as PLY properties.
+    pub extras: Vec<(String, Vec<f32>)>,
 }
 
 impl PointCloud {
@@ -35,7 +38,7 @@ impl PointCloud {
     }
 
     /// Names of the attributes carried besides positions, in a fixed order.
-    pub fn attributes(&self) -> Vec<&'static str> {
+    pub fn attributes(&self) -> Vec<String> {
         let mut names = vec!["x", "y", "z"];
         if self.colors.is_some() {
             names.extend(["red", "green", "blue"]);
@@ -55,6 +58,8 @@ impl PointCloud {
         if self.row_col.is_some() {
             names.extend(["row", "column"]);
         }
+        let mut names: Vec<String> = names.into_iter().map(str::to_string).collect();
+        names.extend(self.extras.iter().map(|(n, _)| n.clone()));
         names
     }
 
@@ -68,6 +73,7 @@ impl PointCloud {
             ring: self.ring.clone(),
             time: self.time.clone(),
             row_col: self.row_col.clone(),
+            extras: self.extras.clone(),
         }
     }
 
@@ -100,6 +106,14 @@ impl PointCloud {
         merge(&mut self.ring, &other.ring);
         merge(&mut self.time, &other.time);
         merge(&mut self.row_col, &other.row_col);
+        // Named extras survive when both clouds carry the same ones.
+        if self.extras.iter().map(|(n, _)| n).eq(other.extras.iter().map(|(n, _)| n)) {
+            for ((_, a), (_, b)) in self.extras.iter_mut().zip(&other.extras) {
+                a.extend_from_slice(b);
+            }
+        } else {
+            self.extras.clear();
+        }
         self.positions.extend_from_slice(&other.positions);
     }
 
@@ -116,6 +130,7 @@ impl PointCloud {
             ring: pick(&self.ring, indices),
             time: pick(&self.time, indices),
             row_col: pick(&self.row_col, indices),
+            extras: self.extras.iter().map(|(n, v)| (n.clone(), indices.iter().map(|&i| v[i]).collect())).collect(),
         }
     }
 }

@@ -59,8 +59,8 @@ impl Lidar {
     }
 }
 
-/// One return: sensor-frame position, ring, time, intensity.
-type Sample = ([f64; 3], u16, f64, f32);
+/// One return: sensor-frame position, ring, time, intensity, range (m), incidence angle (°).
+type Sample = ([f64; 3], u16, f64, f32, f32, f32);
 
 /// A deterministic normal sample per (seed, station, ray): the same archive whatever the thread
 /// schedule (splitmix64 into Box–Muller).
@@ -124,32 +124,41 @@ pub fn scan(
                 }
                 previous = Some((range, previous.map(|(p1, _)| p1)));
                 let cos = -(hit.normal[0] * world[0] + hit.normal[1] * world[1] + hit.normal[2] * world[2]);
+                let cos = cos.clamp(0.0, 1.0);
+                let time = a as f64 / lidar.h_steps as f64 * 0.1;
                 out.push((
                     local.map(|v| v * range),
                     e as u16,
-                    a as f64 / lidar.h_steps as f64 * 0.1,
-                    cos.clamp(0.0, 1.0) as f32,
+                    time,
+                    cos as f32,
+                    range as f32,
+                    cos.acos().to_degrees() as f32,
                 ));
             }
             (out, jumps)
         })
         .collect();
+    let n: usize = columns.iter().map(|(c, _)| c.len()).sum();
     let mut cloud = PointCloud {
-        ring: Some(Vec::new()),
-        time: Some(Vec::new()),
-        intensity: Some(Vec::new()),
+        ring: Some(Vec::with_capacity(n)),
+        time: Some(Vec::with_capacity(n)),
+        intensity: Some(Vec::with_capacity(n)),
+        extras: vec![("range".into(), Vec::with_capacity(n)), ("incidence_deg".into(), Vec::with_capacity(n))],
         ..Default::default()
     };
+    cloud.positions.reserve(n);
     let mut jumps = 0;
     for (column, j) in columns {
         jumps += j;
-        for (p, ring, time, intensity) in column {
+        for (p, ring, time, intensity, range, incidence) in column {
             cloud.positions.push(p);
             if let (Some(r), Some(t), Some(i)) = (cloud.ring.as_mut(), cloud.time.as_mut(), cloud.intensity.as_mut()) {
                 r.push(ring);
                 t.push(time);
                 i.push(intensity);
             }
+            cloud.extras[0].1.push(range);
+            cloud.extras[1].1.push(incidence);
         }
     }
     (cloud, jumps)
@@ -215,6 +224,22 @@ mod tests {
         assert!(up[2] > 0.3 && up[0] > 0.9, "+20° pitch tilts the forward axis up: {up:?}");
         let turned = sensor_pose([0.0, 0.0], 1.0, std::f64::consts::FRAC_PI_2, 0.0).rotate_f32(&[1.0, 0.0, 0.0]);
         assert!((turned[1] - 1.0).abs() < 1e-6, "yaw 90° turns x into y: {turned:?}");
+    }
+
+    #[test]
+    fn every_point_carries_its_range_and_incidence_angle() {
+        let scene = crate::sample::room();
+        let lidar = Lidar { noise_m: 0.0, ..Lidar::rings(16, 4000) };
+        let (cloud, _) = scan(&scene, &sensor_pose([2.0, 2.0], 1.2, 0.3, 0.0), &lidar, 1, 0, 0.01);
+        assert!(cloud.len() > 3000, "{}", cloud.len());
+        let (range, incidence) = (&cloud.extras[0], &cloud.extras[1]);
+        assert_eq!((range.0.as_str(), incidence.0.as_str()), ("range", "incidence_deg"));
+        for (i, p) in cloud.positions.iter().enumerate() {
+            let norm = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+            assert!((norm - range.1[i] as f64).abs() < 1e-4, "point {i}: |p| = {norm}, range {}", range.1[i]);
+            assert!((0.0..=90.0).contains(&incidence.1[i]));
+        }
+        assert_eq!(cloud.ring.as_ref().map(|r| r.iter().max().copied()), Some(Some(15)), "16 rings");
     }
 
     #[test]

@@ -22,6 +22,8 @@ struct VertexRoles {
     normal: Option<[usize; 3]>,
     ring: Option<usize>,
     time: Option<usize>,
+    /// Scalar properties no other role uses, kept by name.
+    extras: Vec<usize>,
 }
 
 impl VertexRoles {
@@ -56,7 +58,14 @@ impl VertexRoles {
             .filter(|n| n.iter().all(|&i| scalar(i).is_some()));
         let ring = find(&["ring", "laser_id"]).filter(|&i| scalar(i).is_some());
         let time = find(&["time", "timestamp", "gps_time"]).filter(|&i| scalar(i).is_some());
-        Ok(VertexRoles { xyz, color, intensity, normal, ring, time })
+        let mut used: Vec<usize> = xyz.to_vec();
+        used.extend(color.iter().flat_map(|(c, _)| c.iter().copied()));
+        used.extend(intensity);
+        used.extend(normal.iter().flatten().copied());
+        used.extend(ring);
+        used.extend(time);
+        let extras = (0..element.properties.len()).filter(|i| !used.contains(i) && scalar(*i).is_some()).collect();
+        Ok(VertexRoles { xyz, color, intensity, normal, ring, time, extras })
     }
 }
 
@@ -68,10 +77,12 @@ struct VertexColumns {
     normals: Option<Vec<[f32; 3]>>,
     ring: Option<Vec<u16>>,
     time: Option<Vec<f64>>,
+    extras: Vec<Vec<f32>>,
+    extra_names: Vec<String>,
 }
 
 impl VertexColumns {
-    fn new(roles: &VertexRoles, capacity: usize) -> Self {
+    fn new(element: &Element, roles: &VertexRoles, capacity: usize) -> Self {
         VertexColumns {
             positions: Vec::with_capacity(capacity),
             colors: roles.color.map(|_| Vec::with_capacity(capacity)),
@@ -79,6 +90,8 @@ impl VertexColumns {
             normals: roles.normal.map(|_| Vec::with_capacity(capacity)),
             ring: roles.ring.map(|_| Vec::with_capacity(capacity)),
             time: roles.time.map(|_| Vec::with_capacity(capacity)),
+            extras: roles.extras.iter().map(|_| Vec::with_capacity(capacity)).collect(),
+            extra_names: roles.extras.iter().map(|&i| element.properties[i].name.clone()).collect(),
         }
     }
 
@@ -99,6 +112,9 @@ impl VertexColumns {
         }
         if let (Some(col), Some(i)) = (self.time.as_mut(), roles.time) {
             col.push(values[i]);
+        }
+        for (col, &i) in self.extras.iter_mut().zip(&roles.extras) {
+            col.push(values[i] as f32);
         }
     }
 }
@@ -125,7 +141,7 @@ pub fn read_ply(bytes: &[u8], limits: &Limits) -> Result<PlyData, FormatError> {
         match element.name.as_str() {
             "vertex" if columns.is_none() => {
                 let roles = VertexRoles::of(element)?;
-                let mut cols = VertexColumns::new(&roles, element.count as usize);
+                let mut cols = VertexColumns::new(element, &roles, element.count as usize);
                 body.read_vertices(element, &roles, &mut cols)?;
                 columns = Some(cols);
             }
@@ -152,6 +168,7 @@ pub fn read_ply(bytes: &[u8], limits: &Limits) -> Result<PlyData, FormatError> {
         normals: cols.normals,
         ring: cols.ring,
         time: cols.time,
+        extras: cols.extra_names.into_iter().zip(cols.extras).collect(),
         ..Default::default()
     };
     let vertex_count = cloud.len();

@@ -21,6 +21,9 @@ pub fn write_cloud(cloud: &PointCloud, out: &mut impl Write) -> io::Result<()> {
     if cloud.time.is_some() {
         out.write_all(b"property double time\n")?;
     }
+    for (name, _) in &cloud.extras {
+        writeln!(out, "property float {name}")?;
+    }
     out.write_all(b"end_header\n")?;
     write_vertices(cloud, out)
 }
@@ -68,6 +71,9 @@ fn write_vertices(cloud: &PointCloud, out: &mut impl Write) -> io::Result<()> {
         if let Some(time) = &cloud.time {
             buf.extend_from_slice(&time[i].to_le_bytes());
         }
+        for (_, values) in &cloud.extras {
+            buf.extend_from_slice(&values[i].to_le_bytes());
+        }
         if buf.len() >= 60 * 1024 {
             out.write_all(&buf)?;
             buf.clear();
@@ -90,6 +96,7 @@ mod tests {
             normals: Some(vec![[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
             ring: Some(vec![0, 63, 7]),
             time: Some(vec![0.0, 0.05, 1e9 + 0.125]),
+            extras: vec![("range".into(), vec![1.5, 2.0, 0.0]), ("incidence_deg".into(), vec![10.0, 80.0, 0.5])],
             ..Default::default()
         }
     }
