@@ -203,6 +203,20 @@ enum BenchWhat {
         #[arg(long, default_value_t = 7)]
         repeat: usize,
     },
+    /// Cast `--rays` rays from the centre of a simulated scene on all cores; writes the scene
+    /// mesh (`--mesh-out`) and the rays (`--rays-out`, float32 ox oy oz dx dy dz) for a peer.
+    Raycast {
+        #[arg(long, default_value = "warehouse")]
+        scene: scanforge_sim::scenes::SceneKind,
+        #[arg(long, default_value_t = 2_000_000)]
+        rays: usize,
+        #[arg(long, default_value_t = 5)]
+        repeat: usize,
+        #[arg(long)]
+        mesh_out: Option<PathBuf>,
+        #[arg(long)]
+        rays_out: Option<PathBuf>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -298,6 +312,9 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Token { action, data_dir } => runtime()?.block_on(token(action, &data_dir)),
         Command::Bench { what: BenchWhat::Read { files, repeat } } => bench_read(&files, repeat),
+        Command::Bench { what: BenchWhat::Raycast { scene, rays, repeat, mesh_out, rays_out } } => {
+            bench_raycast(scene, rays, repeat, mesh_out.as_deref(), rays_out.as_deref())
+        }
         Command::Simulate {
             scene,
             out,
@@ -413,6 +430,55 @@ fn bench_read(files: &[PathBuf], repeat: usize) -> Result<()> {
             points as f64 / median
         );
     }
+    Ok(())
+}
+
+/// Ray-casting throughput on a simulated scene: rays spread over the sphere from the scene's
+/// centre at 1.5 m, cast in parallel (parry BVH), median of `repeat` runs.
+fn bench_raycast(
+    kind: scanforge_sim::scenes::SceneKind,
+    n: usize,
+    repeat: usize,
+    mesh_out: Option<&std::path::Path>,
+    rays_out: Option<&std::path::Path>,
+) -> Result<()> {
+    use rayon::prelude::*;
+    let site = scanforge_sim::scenes::build(kind, 1);
+    let b = site.scene.mesh.bounds().ok_or_else(|| anyhow::anyhow!("empty scene"))?;
+    let origin = [0.5 * (b.min[0] + b.max[0]) + 0.37, 0.5 * (b.min[1] + b.max[1]) + 0.21, 1.5];
+    // A Fibonacci sphere: evenly spread, deterministic directions.
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let dirs: Vec<[f64; 3]> = (0..n)
+        .map(|i| {
+            let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+            let r = (1.0 - z * z).sqrt();
+            [r * (golden * i as f64).cos(), r * (golden * i as f64).sin(), z]
+        })
+        .collect();
+    if let Some(path) = mesh_out {
+        let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+        scanforge_formats::ply::write_mesh(&site.scene.mesh, &mut w)?;
+    }
+    if let Some(path) = rays_out {
+        let bytes: Vec<u8> =
+            dirs.iter().flat_map(|d| origin.iter().chain(d.iter()).flat_map(|v| (*v as f32).to_le_bytes())).collect();
+        std::fs::write(path, bytes)?;
+    }
+    let mut seconds = Vec::new();
+    let mut hits = 0;
+    for _ in 0..repeat.max(1) {
+        let started = std::time::Instant::now();
+        hits = dirs.par_iter().filter(|d| site.scene.hit(origin, **d, 100.0).is_some()).count();
+        seconds.push(started.elapsed().as_secs_f64());
+    }
+    seconds.sort_by(f64::total_cmp);
+    let median = seconds[seconds.len() / 2];
+    println!(
+        "{{\"scene\": {:?}, \"triangles\": {}, \"rays\": {n}, \"hits\": {hits}, \"median_s\": {median:.4}, \"rays_per_s\": {:.0}}}",
+        format!("{kind:?}").to_lowercase(),
+        site.scene.triangles(),
+        n as f64 / median
+    );
     Ok(())
 }
 
