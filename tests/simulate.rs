@@ -58,12 +58,16 @@ fn adaptive_heights_raise_integrity_on_the_office() {
     assert!(adaptive["points"].as_u64() > fixed["points"].as_u64(), "at the cost of more points");
     assert_eq!(fixed["heights_used_m"], serde_json::json!([1.9]));
     assert_eq!(adaptive["heights_used_m"], serde_json::json!([0.6, 1.9, 2.4]));
-    // A reference so large that no station triggers adds nothing.
+    // §3.2's trade-off: a coarser reference triggers fewer sectors, costing fewer points and
+    // giving no more integrity, never less than fixed heights.
     let coarse = simulate(
         &tmp.path().join("c.zip"),
         &["--scene", "office", "--points-per-station", "60000", "--heights", "adaptive", "--reference-mm", "200"],
     );
-    assert_eq!(coarse["stations"], fixed["stations"]);
+    let (cp, ci) = (coarse["points"].as_u64().expect("points"), coarse["integrity"].as_f64().expect("integrity"));
+    eprintln!("reference 200 mm: {cp} points, integrity {ci:.3}");
+    assert!(cp < adaptive["points"].as_u64().expect("points") && cp >= fixed["points"].as_u64().expect("points"));
+    assert!(ci <= a + 1e-9 && ci >= f - 1e-9, "{f} ≤ {ci} ≤ {a}");
 }
 
 #[test]

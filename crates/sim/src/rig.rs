@@ -77,9 +77,13 @@ fn gaussian(seed: u64, station: u64, ray: u64) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
+/// Azimuth sectors the adaptive rule looks at separately (30° each).
+pub const SECTORS: usize = 12;
+
 /// One scan from `pose` (sensor → world): points in the sensor frame with ring, time (s, at
-/// 10 Hz) and intensity from the incidence angle; plus, for the adaptive rule, the number of
-/// range jumps larger than `reference_m` between vertically consecutive samples.
+/// 10 Hz), intensity from the incidence angle, range and incidence angle; plus, for the adaptive
+/// rule, the number of range jumps larger than `reference_m` between vertically consecutive
+/// samples.
 pub fn scan(
     scene: &Scene,
     pose: &Pose,
@@ -88,12 +92,31 @@ pub fn scan(
     station: u64,
     reference_m: f64,
 ) -> (PointCloud, usize) {
+    let (cloud, per_sector) = scan_sectors(scene, pose, lidar, seed, station, reference_m, None);
+    (cloud, per_sector.iter().sum())
+}
+
+/// The same, limited to the azimuth sectors set in `sectors` (all when `None`), with the jumps
+/// counted per sector: the rig's extra acquisitions only scan toward the convex parts.
+pub fn scan_sectors(
+    scene: &Scene,
+    pose: &Pose,
+    lidar: &Lidar,
+    seed: u64,
+    station: u64,
+    reference_m: f64,
+    sectors: Option<&[bool; SECTORS]>,
+) -> (PointCloud, [usize; SECTORS]) {
     let origin = pose.translation();
     let v_step = (lidar.v_max_deg - lidar.v_min_deg) / (lidar.v_steps.max(2) - 1) as f64;
     // Column by column (one azimuth, all elevations), in parallel.
-    let columns: Vec<(Vec<Sample>, usize)> = (0..lidar.h_steps)
+    let columns: Vec<(Vec<Sample>, usize, usize)> = (0..lidar.h_steps)
         .into_par_iter()
         .map(|a| {
+            let sector = a * SECTORS / lidar.h_steps.max(1);
+            if sectors.is_some_and(|mask| !mask[sector]) {
+                return (Vec::new(), 0, sector);
+            }
             let azimuth = a as f64 / lidar.h_steps as f64 * std::f64::consts::TAU;
             let mut out = Vec::with_capacity(lidar.v_steps);
             let mut jumps = 0;
@@ -135,10 +158,10 @@ pub fn scan(
                     cos.acos().to_degrees() as f32,
                 ));
             }
-            (out, jumps)
+            (out, jumps, sector)
         })
         .collect();
-    let n: usize = columns.iter().map(|(c, _)| c.len()).sum();
+    let n: usize = columns.iter().map(|(c, _, _)| c.len()).sum();
     let mut cloud = PointCloud {
         ring: Some(Vec::with_capacity(n)),
         time: Some(Vec::with_capacity(n)),
@@ -147,9 +170,9 @@ pub fn scan(
         ..Default::default()
     };
     cloud.positions.reserve(n);
-    let mut jumps = 0;
-    for (column, j) in columns {
-        jumps += j;
+    let mut jumps = [0usize; SECTORS];
+    for (column, j, sector) in columns {
+        jumps[sector] += j;
         for (p, ring, time, intensity, range, incidence) in column {
             cloud.positions.push(p);
             if let (Some(r), Some(t), Some(i)) = (cloud.ring.as_mut(), cloud.time.as_mut(), cloud.intensity.as_mut()) {

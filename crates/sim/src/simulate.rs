@@ -61,6 +61,9 @@ pub struct Acquisition {
     pub points: usize,
     /// Range jumps above the reference between consecutive samples (the §3.2 trigger).
     pub jumps: usize,
+    /// Azimuth sectors (of 12) scanned: all for the main acquisition, the convex ones for the
+    /// lowered and raised ones.
+    pub sectors: usize,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -106,26 +109,38 @@ pub fn simulate(options: &Options) -> std::io::Result<(Vec<u8>, Summary)> {
         let mut plan = vec![("a", rig::MAIN_HEIGHT_M, 0.0)];
         let main = rig::sensor_pose(xy, rig::MAIN_HEIGHT_M, yaw, 0.0);
         let started = Instant::now();
-        let (cloud, jumps) = rig::scan(scene, &main, &options.lidar, options.seed, (3 * k) as u64, options.reference_m);
+        let (cloud, per_sector) =
+            rig::scan_sectors(scene, &main, &options.lidar, options.seed, (3 * k) as u64, options.reference_m, None);
         seconds += started.elapsed().as_secs_f64();
         rays += options.lidar.rays();
-        let convex = jumps as f64 * 1000.0 / options.lidar.rays() as f64 > rig::JUMPS_PER_MILLE;
-        if options.heights == Heights::Adaptive && convex {
+        // §3.2: where the jumps are (per 30° sector), stop and scan lower and higher toward them.
+        let rays_per_sector = (options.lidar.rays() / rig::SECTORS).max(1) as f64;
+        let convex: [bool; rig::SECTORS] =
+            std::array::from_fn(|s| per_sector[s] as f64 * 1000.0 / rays_per_sector > rig::JUMPS_PER_MILLE);
+        let convex_sectors = convex.iter().filter(|c| **c).count();
+        if options.heights == Heights::Adaptive && convex_sectors > 0 {
             plan.push(("l", rig::LOW_HEIGHT_M, rig::TILT_DEG));
             plan.push(("h", rig::HIGH_HEIGHT_M, -rig::TILT_DEG));
         }
         for (i, &(suffix, height, pitch)) in plan.iter().enumerate() {
             let id = format!("s{k:02}{suffix}");
             let pose = rig::sensor_pose(xy, height, yaw, pitch);
-            let (cloud, jumps) = if i == 0 {
-                (cloud.clone(), jumps)
+            let (cloud, jumps, sectors) = if i == 0 {
+                (cloud.clone(), per_sector.iter().sum(), rig::SECTORS)
             } else {
                 let started = Instant::now();
-                let scanned =
-                    rig::scan(scene, &pose, &options.lidar, options.seed, (3 * k + i) as u64, options.reference_m);
+                let (scanned, j) = rig::scan_sectors(
+                    scene,
+                    &pose,
+                    &options.lidar,
+                    options.seed,
+                    (3 * k + i) as u64,
+                    options.reference_m,
+                    Some(&convex),
+                );
                 seconds += started.elapsed().as_secs_f64();
-                rays += options.lidar.rays();
-                scanned
+                rays += options.lidar.rays() * convex_sectors / rig::SECTORS;
+                (scanned, j.iter().sum(), convex_sectors)
             };
             acquisitions.push(Acquisition {
                 id: id.clone(),
@@ -133,6 +148,7 @@ pub fn simulate(options: &Options) -> std::io::Result<(Vec<u8>, Summary)> {
                 pitch_deg: pitch,
                 points: cloud.len(),
                 jumps,
+                sectors,
             });
             // The recorded pose carries the drift; the true one goes to ground truth.
             let recorded = Pose(drift.0 * pose.0);
