@@ -112,6 +112,9 @@ enum Command {
         /// `paper` (360° × 270°), or a spinning `vlp16`, `hdl32`, `hdl64`.
         #[arg(long, default_value = "paper")]
         lidar: String,
+        /// Vertical field of view "MIN,MAX" in degrees of elevation, overriding the preset's.
+        #[arg(long, allow_hyphen_values = true)]
+        v_fov_deg: Option<String>,
         /// `fixed` (1.90 m) or `adaptive` (extra lowered and raised acquisitions at convex parts).
         #[arg(long, default_value = "fixed")]
         heights: String,
@@ -329,6 +332,7 @@ fn run(cli: Cli) -> Result<()> {
             spacing_m,
             tau_mm,
             path,
+            v_fov_deg,
         } => {
             use scanforge_sim::rig::{Heights, Lidar};
             let mut o = scanforge_sim::simulate::Options::new(scene);
@@ -341,6 +345,14 @@ fn run(cli: Cli) -> Result<()> {
                 other => anyhow::bail!("unknown lidar {other:?}; expected paper, vlp16, hdl32 or hdl64"),
             };
             o.lidar.noise_m = noise_mm / 1000.0;
+            if let Some(fov) = v_fov_deg {
+                let (lo, hi) = fov.split_once(',').ok_or_else(|| anyhow::anyhow!("--v-fov-deg takes MIN,MAX"))?;
+                let (lo, hi): (f64, f64) = (lo.trim().parse()?, hi.trim().parse()?);
+                if !(-90.0..=90.0).contains(&lo) || !(-90.0..=90.0).contains(&hi) || lo >= hi {
+                    anyhow::bail!("--v-fov-deg {fov}: expected MIN < MAX within -90..90");
+                }
+                (o.lidar.v_min_deg, o.lidar.v_max_deg) = (lo, hi);
+            }
             o.heights = match heights.as_str() {
                 "fixed" => Heights::Fixed,
                 "adaptive" => Heights::Adaptive,

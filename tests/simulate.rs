@@ -140,3 +140,20 @@ fn a_path_file_sets_the_stations() {
     assert_eq!(bad.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("reading the path file"));
 }
+
+#[test]
+fn the_field_of_view_and_the_ring_sensors_are_configurable() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let full = simulate(&tmp.path().join("a.zip"), &["--scene", "corridor", "--points-per-station", "20000"]);
+    let narrow = simulate(
+        &tmp.path().join("b.zip"),
+        &["--scene", "corridor", "--points-per-station", "20000", "--v-fov-deg", "-10,10"],
+    );
+    // A ±10° band sees no floor or ceiling close by: fewer returns per ray than 360° × 270°.
+    assert!(narrow["points"].as_u64() < full["points"].as_u64(), "{} vs {}", narrow["points"], full["points"]);
+    let vlp16 = tmp.path().join("c.zip");
+    simulate(&vlp16, &["--scene", "corridor", "--points-per-station", "16000", "--lidar", "vlp16"]);
+    let out = Command::new(BIN).args(["inspect", "--json"]).arg(&vlp16).output().expect("inspect");
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert!(info["stations"][0]["attributes"].as_array().expect("attrs").iter().any(|a| a == "ring"));
+}
