@@ -291,6 +291,17 @@ fn hostile_tars_and_broken_clouds_are_refused_by_name() {
             "not a multiple of 16",
         ),
         (
+            "image smaller than its camera says",
+            Box::new(|p| {
+                let png = std::fs::read(data_dir().join("kitti/000000/image_2.png")).expect("png");
+                let manifest = br#"{"version": 1, "stations": [{"id": "a", "cloud": "a.ply", "images": [{"file": "cam.png",
+                    "camera": {"model": "pinhole", "fx": 700, "fy": 700, "cx": 600, "cy": 180, "width": 1242, "height": 375}}]}]}"#;
+                let cloud = b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n";
+                zip_of(p, &[("manifest.json", manifest), ("a.ply", cloud), ("cam.png", &png)]);
+            }),
+            "1224 × 370 pixels but its camera says 1242 × 375",
+        ),
+        (
             "XYZ with garbage",
             Box::new(|p| {
                 zip_of(

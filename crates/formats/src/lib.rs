@@ -7,6 +7,7 @@ mod detect;
 pub mod e57;
 mod error;
 pub mod glb;
+pub mod images;
 pub mod inspect;
 pub mod kitti;
 pub mod las;

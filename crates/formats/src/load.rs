@@ -57,6 +57,8 @@ pub fn load_survey(path: &Path, limits: &Limits, mode: LoadMode) -> Result<(Surv
             let image_at = format!("{at}.images[{j}]");
             if !archive.contains(&image.file) {
                 problems.push(Problem::in_file(&image.file, format!("listed in {image_at} but not in the archive")));
+            } else if let Err(p) = check_image(&archive, &image.file, &image.camera, limits) {
+                problems.extend(p.in_file(&image.file).problems());
             }
             let camera_pose = resolve_pose(image.pose.as_ref(), scale, &format!("{image_at}.pose"), &mut problems);
             if let Ok(camera) = image.camera.to_camera() {
@@ -146,6 +148,29 @@ fn resolve_pose(entry: Option<&PoseEntry>, scale: f64, at: &str, problems: &mut 
             Pose::identity()
         }
     }
+}
+
+/// An image must be a JPEG or PNG whose size matches its pinhole camera's (the header suffices).
+fn check_image(
+    archive: &Archive,
+    name: &str,
+    camera: &crate::manifest::CameraEntry,
+    limits: &Limits,
+) -> Result<(), FormatError> {
+    let prefix = archive.read_prefix(name, limits.max_header_bytes as u64 * 16)?;
+    let (w, h) = match crate::images::image_size(&prefix) {
+        Ok(size) => size,
+        // Some JPEGs put their size after a long metadata block: read the whole file then.
+        Err(_) => crate::images::image_size(&archive.read(name)?)?,
+    };
+    if let (Some(cw), Some(ch)) = (camera.width, camera.height) {
+        if (cw, ch) != (w, h) {
+            return Err(FormatError::invalid(Problem::new(format!(
+                "the image is {w} × {h} pixels but its camera says {cw} × {ch}"
+            ))));
+        }
+    }
+    Ok(())
 }
 
 /// Checks a cloud's header against its entry, returning the declared point count.
