@@ -163,12 +163,12 @@ fn check_image(
         // Some JPEGs put their size after a long metadata block: read the whole file then.
         Err(_) => crate::images::image_size(&archive.read(name)?)?,
     };
-    if let (Some(cw), Some(ch)) = (camera.width, camera.height) {
-        if (cw, ch) != (w, h) {
-            return Err(FormatError::invalid(Problem::new(format!(
-                "the image is {w} × {h} pixels but its camera says {cw} × {ch}"
-            ))));
-        }
+    if let (Some(cw), Some(ch)) = (camera.width, camera.height)
+        && (cw, ch) != (w, h)
+    {
+        return Err(FormatError::invalid(Problem::new(format!(
+            "the image is {w} × {h} pixels but its camera says {cw} × {ch}"
+        ))));
     }
     Ok(())
 }
