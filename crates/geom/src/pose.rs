@@ -77,6 +77,13 @@ impl Pose {
         [q.x, q.y, q.z]
     }
 
+    /// A direction rotated into the parent frame (no translation).
+    pub fn rotate(&self, d: &Point3) -> Point3 {
+        let v = self.0.rotation * Vector3::new(d[0], d[1], d[2]);
+        [v.x, v.y, v.z]
+    }
+
+    /// The same for f32 vectors (normals).
     pub fn rotate_f32(&self, n: &[f32; 3]) -> [f32; 3] {
         let v = self.0.rotation * Vector3::new(n[0] as f64, n[1] as f64, n[2] as f64);
         [v.x as f32, v.y as f32, v.z as f32]

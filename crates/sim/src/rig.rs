@@ -127,7 +127,7 @@ pub fn scan_sectors(
             for e in 0..lidar.v_steps {
                 let elevation = (lidar.v_min_deg + e as f64 * v_step).to_radians();
                 let local = [elevation.cos() * azimuth.cos(), elevation.cos() * azimuth.sin(), elevation.sin()];
-                let world = pose.rotate_f32(&local.map(|v| v as f32)).map(|v| v as f64);
+                let world = pose.rotate(&local);
                 let ray = (a * lidar.v_steps + e) as u64;
                 let Some(hit) = scene.hit(origin, world, lidar.max_range_m) else {
                     previous = None;
@@ -243,9 +243,9 @@ mod tests {
         let s = stations_along(&[[0.0, 0.0], [4.0, 0.0], [4.0, 2.0]], 2.0);
         assert_eq!(s.iter().map(|(p, _)| *p).collect::<Vec<_>>(), vec![[0.0, 0.0], [2.0, 0.0], [4.0, 0.0], [4.0, 2.0]]);
         assert!((s[2].1 - std::f64::consts::FRAC_PI_2).abs() < 1e-12, "heading along the second leg");
-        let up = sensor_pose([0.0, 0.0], 1.0, 0.0, 20.0).rotate_f32(&[1.0, 0.0, 0.0]);
+        let up = sensor_pose([0.0, 0.0], 1.0, 0.0, 20.0).rotate(&[1.0, 0.0, 0.0]);
         assert!(up[2] > 0.3 && up[0] > 0.9, "+20° pitch tilts the forward axis up: {up:?}");
-        let turned = sensor_pose([0.0, 0.0], 1.0, std::f64::consts::FRAC_PI_2, 0.0).rotate_f32(&[1.0, 0.0, 0.0]);
+        let turned = sensor_pose([0.0, 0.0], 1.0, std::f64::consts::FRAC_PI_2, 0.0).rotate(&[1.0, 0.0, 0.0]);
         assert!((turned[1] - 1.0).abs() < 1e-6, "yaw 90° turns x into y: {turned:?}");
     }
 

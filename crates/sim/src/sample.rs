@@ -33,7 +33,7 @@ pub fn scan(scene: &Scene, pose: &Pose, rng: &mut ChaCha8Rng) -> PointCloud {
         for a in 0..AZIMUTH_STEPS {
             let azimuth = a as f64 * std::f64::consts::TAU / AZIMUTH_STEPS as f64;
             let local = [elevation.cos() * azimuth.cos(), elevation.cos() * azimuth.sin(), elevation.sin()];
-            let world = pose.rotate_f32(&local.map(|v| v as f32)).map(|v| v as f64);
+            let world = pose.rotate(&local);
             let Some((range, color)) = scene.cast(origin, world, 50.0) else {
                 continue;
             };

@@ -232,7 +232,7 @@ pub fn render_panorama(scene: &crate::Scene, pose: &Pose, width: u32, height: u3
             (0..width).flat_map(move |c| {
                 let phi = ((c as f64 + 0.5) / width as f64 - 0.5) * std::f64::consts::TAU;
                 let local = [theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()];
-                let dir = pose.rotate_f32(&local.map(|v| v as f32)).map(|v| v as f64);
+                let dir = pose.rotate(&local);
                 match scene.hit(origin, dir, 60.0) {
                     Some(hit) => {
                         let shade = 0.35

@@ -121,9 +121,7 @@ pub(crate) async fn accept(state: &AppState, tenant: &str, s: Submission) -> Res
     let webhook_url = s.webhook_url.or(in_config).filter(|u| !u.trim().is_empty());
     check_config(&config).map_err(refused)?;
     if let Some(url) = &webhook_url {
-        scanforge_worker::webhook::check_url(url, state.allow_private_webhooks)
-            .await
-            .map_err(|e| refused(ApiError::bad_request("webhook_invalid", e)))?;
+        check_webhook(state, url).await.map_err(refused)?;
     }
 
     let path = s.archive.path().to_path_buf();
@@ -177,6 +175,14 @@ pub(crate) fn check_config(config: &serde_json::Value) -> Result<(), ApiError> {
         .map_err(|e| e.to_string())
         .and_then(|c| c.validate().map_err(|e| e.to_string()))
         .map_err(|e| ApiError::bad_request("config_invalid", format!("invalid configuration: {e}")))
+}
+
+/// A webhook target this server may call, or 400 saying why not.
+pub(crate) async fn check_webhook(state: &AppState, url: &str) -> Result<(), ApiError> {
+    scanforge_worker::webhook::check_url(url, state.allow_private_webhooks)
+        .await
+        .map(|_| ())
+        .map_err(|e| ApiError::bad_request("webhook_invalid", e))
 }
 
 /// Refuses an upload of `incoming` bytes when the disk would be left with less than the floor.

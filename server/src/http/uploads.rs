@@ -3,7 +3,7 @@
 //! range may start before what was received, so a retried chunk is idempotent), then commit it
 //! into a job, validated like a direct upload.
 
-use super::jobs::{Submission, accept, check_config, check_disk, job_response};
+use super::jobs::{Submission, accept, check_config, check_disk, check_webhook, job_response};
 use super::upload::IncomingFile;
 use crate::AppState;
 use crate::auth::Tenant;
@@ -76,9 +76,7 @@ async fn create_upload(
     let mut config = req.config.unwrap_or_else(|| serde_json::json!({}));
     check_config(&config)?;
     if let Some(url) = req.webhook_url {
-        scanforge_worker::webhook::check_url(&url, state.allow_private_webhooks)
-            .await
-            .map_err(|e| ApiError::bad_request("webhook_invalid", e))?;
+        check_webhook(&state, &url).await?;
         if let Some(obj) = config.as_object_mut() {
             obj.insert("webhook_url".into(), url.into());
         }
