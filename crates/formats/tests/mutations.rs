@@ -109,6 +109,49 @@ fn e57_mutants() {
     }
 }
 
+/// Mutants with their page checksums recomputed, so they get past the first page and reach the
+/// XML parser and the compressed-vector decoder.
+#[test]
+fn resealed_e57_mutants_reach_the_decoder() {
+    let limits = Limits { max_points_per_cloud: 5_000_000, ..Limits::default() };
+    for file in ["e57/cryinc_tiny_pc_and_images.e57", "e57/cryinc_tiny_spherical.e57", "e57/cryinc_bunnyInt19.e57"] {
+        let seed = data(file);
+        let mut rng = Rng(0xe57 ^ seed.len() as u64);
+        let (mut read, mut refused) = (0, 0);
+        for run in 0..200 {
+            let mut mutant = seed.clone();
+            for _ in 0..1 + rng.below(3) {
+                // In-place changes only, so the pages stay whole: bit flips and overwrites, biased
+                // to the binary sections' headers and the XML at the end.
+                let i = rng.below(mutant.len());
+                match rng.below(3) {
+                    0 => mutant[i] ^= 1 << rng.below(8),
+                    1 => mutant[i] = [0, 0xff, 0x7f, 0x80, b'9', b'-'][rng.below(6)],
+                    _ => {
+                        let n = 4.min(mutant.len() - i);
+                        mutant[i..i + n].fill(0xff);
+                    }
+                }
+            }
+            scanforge_formats::e57::reseal(&mut mutant, 1024);
+            let started = Instant::now();
+            let outcome = std::panic::catch_unwind(|| scanforge_formats::e57::read_e57(&mutant, &limits).map(|_| ()));
+            match outcome {
+                Ok(Ok(())) => read += 1,
+                Ok(Err(e)) => {
+                    assert!(!e.to_string().is_empty());
+                    refused += 1;
+                }
+                Err(_) => panic!("{file}: resealed mutant {run} made the reader panic"),
+            }
+            assert!(started.elapsed() < Duration::from_secs(5), "{file}: resealed mutant {run} was slow");
+        }
+        eprintln!("{file}: 200 resealed mutants, {read} read, {refused} refused");
+        // Most in-place changes land in point data and still read; some must be refused.
+        assert!(read > 0 && refused > 0, "{file}: {read} read, {refused} refused");
+    }
+}
+
 #[test]
 fn kitti_and_xyz_mutants() {
     let kitti = data("kitti/000000/velodyne.bin");

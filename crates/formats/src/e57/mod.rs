@@ -1,54 +1,44 @@
-//! E57 (ASTM E2807) through the `e57` crate: every `data3D` scan becomes a station (points in the
-//! scan's own frame, its pose as the station pose), Cartesian or spherical coordinates (the
-//! crate converts spherical), scaled integers, invalid-state flags (such points are dropped and
-//! counted), row/column indices, intensity and colour; `images2D` become the cameras of the
-//! station they belong to (`associatedData3DGuid`, else the nearest pose).
+//! E57 (ASTM E2807): every `data3D` scan becomes a station (points in the scan's own frame, its
+//! pose as the station pose; see `scan.rs` for what a point keeps), and `images2D` become the
+//! cameras of the station they belong to (`associatedData3DGuid`, else the nearest pose).
+//! The `e57` crate parses the XML; `paged.rs` and `columns.rs` decode the binary sections.
+
+mod columns;
+mod paged;
+#[doc(hidden)]
+pub use paged::reseal;
+mod scan;
 
 use crate::{FormatError, Limits, Problem};
-use e57::{CartesianCoordinate, E57Reader, Projection};
-use scanforge_geom::{Camera, PointCloud, Pose, Station, StationImage};
-use std::io::Cursor;
+use e57::{E57Reader, Projection};
+use paged::Pages;
+use scan::read_scan;
+use scanforge_geom::{Camera, Pose, Station, StationImage};
 
 /// Stations, one per scan, and the invalid points dropped per station id.
 pub type E57Scans = (Vec<Station>, Vec<(String, usize)>);
 
 /// The scans of an E57 file held in memory, as stations, with the invalid points dropped per station.
+/// The XML section is parsed by the `e57` crate; the binary sections are decoded column by column
+/// (`columns.rs`), the scans in parallel.
 pub fn read_e57(bytes: &[u8], limits: &Limits) -> Result<E57Scans, FormatError> {
-    // Contain a panic of the third-party decoder as a data error (see `las::read_las`).
-    std::panic::catch_unwind(|| read_e57_parallel(bytes, limits))
+    // Contain a panic of the third-party XML parser as a data error (see `las::read_las`).
+    std::panic::catch_unwind(|| read_scans(bytes, limits))
         .unwrap_or_else(|_| Err(FormatError::invalid(Problem::new("the E57 file is corrupt (the decoder gave up)"))))
 }
 
-/// The same from any seekable source (a file is read lazily, scan by scan).
-pub fn read_e57_from<R: std::io::Read + std::io::Seek>(source: R, limits: &Limits) -> Result<E57Scans, FormatError> {
-    let mut reader = E57Reader::new(source).map_err(unreadable)?;
-    let clouds = reader.pointclouds();
-    if clouds.is_empty() {
-        return Err(FormatError::invalid(Problem::new("the E57 file has no data3D scans")));
-    }
-    let scans = clouds
-        .iter()
-        .enumerate()
-        .map(|(i, pc)| read_scan(&mut reader, pc, i, limits))
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(assemble(scans, &reader.images(), &clouds))
-}
-
-/// In memory, the scans decode in parallel: each gets its own reader over the shared bytes.
-fn read_e57_parallel(bytes: &[u8], limits: &Limits) -> Result<E57Scans, FormatError> {
+fn read_scans(bytes: &[u8], limits: &Limits) -> Result<E57Scans, FormatError> {
     use rayon::prelude::*;
-    let reader = E57Reader::new(Cursor::new(bytes)).map_err(unreadable)?;
+    let reader = E57Reader::new(std::io::Cursor::new(bytes)).map_err(unreadable)?;
     let clouds = reader.pointclouds();
     if clouds.is_empty() {
         return Err(FormatError::invalid(Problem::new("the E57 file has no data3D scans")));
     }
+    let page_size = reader.header().page_size;
     let scans = clouds
         .par_iter()
         .enumerate()
-        .map(|(i, pc)| {
-            let mut own = E57Reader::new(Cursor::new(bytes)).map_err(unreadable)?;
-            read_scan(&mut own, pc, i, limits)
-        })
+        .map(|(i, pc)| read_scan(&mut Pages::new(bytes, page_size)?, pc, i, limits))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(assemble(scans, &reader.images(), &clouds))
 }
@@ -69,78 +59,6 @@ fn assemble(scans: Vec<(Station, usize)>, images: &[e57::Image], clouds: &[e57::
     unique_ids(&mut stations);
     attach_images(images, clouds, &mut stations);
     (stations, dropped)
-}
-
-/// One scan: its points in its own frame, its pose, and how many invalid points it had.
-fn read_scan<R: std::io::Read + std::io::Seek>(
-    reader: &mut E57Reader<R>,
-    pc: &e57::PointCloud,
-    i: usize,
-    limits: &Limits,
-) -> Result<(Station, usize), FormatError> {
-    if pc.records > limits.max_points_per_cloud {
-        return Err(FormatError::TooLarge(Problem::new(format!(
-            "data3D[{i}] declares {} points; the limit is {}",
-            pc.records, limits.max_points_per_cloud
-        ))));
-    }
-    let id = pc.name.clone().filter(|n| !n.trim().is_empty()).unwrap_or_else(|| format!("scan{i:03}"));
-    let pose = match &pc.transform {
-        None => Pose::identity(),
-        Some(t) => Pose::from_translation_wxyz(
-            [t.translation.x, t.translation.y, t.translation.z],
-            [t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z],
-        )
-        .map_err(|e| FormatError::invalid(Problem::new(format!("data3D[{i}] pose: {e}"))))?,
-    };
-    let mut simple = reader.pointcloud_simple(pc).map_err(unreadable)?;
-    // Points stay in the scan's frame; the pose goes to the station.
-    simple.apply_pose(false);
-    simple.spherical_to_cartesian(true);
-    let n = pc.records as usize;
-    let mut cloud = PointCloud::default();
-    cloud.positions.reserve(n.min(1 << 26));
-    let mut colors = pc.has_color().then(Vec::new);
-    let mut intensity = pc.has_intensity().then(Vec::new);
-    let mut row_col = pc.has_row_column().then(Vec::new);
-    let mut invalid = 0usize;
-    for point in simple {
-        let point = point.map_err(|e| FormatError::invalid(Problem::new(format!("data3D[{i}]: {e}"))))?;
-        let CartesianCoordinate::Valid { x, y, z } = point.cartesian else {
-            invalid += 1;
-            continue;
-        };
-        if !(x.is_finite() && y.is_finite() && z.is_finite()) {
-            invalid += 1;
-            continue;
-        }
-        cloud.positions.push([x, y, z]);
-        if let Some(c) = colors.as_mut() {
-            let rgb = point.color.map(|c| [c.red, c.green, c.blue]).unwrap_or([0.0; 3]);
-            c.push(rgb.map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8));
-        }
-        if let Some(v) = intensity.as_mut() {
-            v.push(point.intensity.unwrap_or(0.0));
-        }
-        if let Some(v) = row_col.as_mut() {
-            v.push([point.row as i32, point.column as i32]);
-        }
-    }
-    cloud.colors = colors;
-    cloud.intensity = intensity;
-    cloud.row_col = row_col;
-    let mut metadata = std::collections::BTreeMap::new();
-    if let Some(guid) = &pc.guid {
-        metadata.insert("e57_guid".to_string(), serde_json::json!(guid));
-    }
-    for (key, value) in
-        [("sensor_vendor", &pc.sensor_vendor), ("sensor_model", &pc.sensor_model), ("sensor_serial", &pc.sensor_serial)]
-    {
-        if let Some(v) = value {
-            metadata.insert(key.to_string(), serde_json::json!(v));
-        }
-    }
-    Ok((Station { id, cloud, pose, images: Vec::new(), metadata }, invalid))
 }
 
 /// Scans named alike get `-2`, `-3` … so station ids stay unique.
