@@ -220,6 +220,7 @@ fn the_page_uploads_an_archive_sees_it_succeed_and_opens_its_viewer() {
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let result: serde_json::Value = serde_json::from_slice(&run.stdout).expect("the driver's JSON line");
     keep_screenshot(&shot);
+    keep_screenshot(&shot.with_file_name("page-metrics.png"));
     assert_eq!(result["state"], "succeeded");
     let job = result["job"].as_str().expect("job id");
     assert_eq!(result["viewer_src"], format!("/viewer/{job}/"));
@@ -228,6 +229,20 @@ fn the_page_uploads_an_archive_sees_it_succeed_and_opens_its_viewer() {
         client().get(server.url(&format!("/api/v1/jobs/{job}"))).send().expect("job").json().expect("json");
     assert_eq!(resource["input_name"], "room.zip");
     assert_eq!(resource["input_bytes"], std::fs::metadata(&sample).expect("size").len());
+    // The accuracy histogram shows the job's own metrics: one bar per bin, every fused point counted.
+    let metrics: serde_json::Value =
+        client().get(server.url(&format!("/api/v1/jobs/{job}/metrics"))).send().expect("metrics").json().expect("json");
+    let histogram = &metrics["ground_truth"]["histogram"];
+    let bins = histogram["counts"].as_array().expect("counts");
+    assert_eq!(result["histogram"]["bins"].as_u64(), Some(bins.len() as u64));
+    let counted = bins.iter().filter_map(|c| c.as_u64()).sum::<u64>();
+    assert_eq!(result["histogram"]["counted"].as_u64(), Some(counted));
+    let fused = metrics["stages"].as_array().and_then(|s| s.last()).and_then(|s| s["points_out"].as_u64());
+    assert_eq!(Some(counted + histogram["above"].as_u64().unwrap_or(0)), fused, "every fused point is in the histogram");
+    // The removal chart draws bars in proportion to the rates (0.117 : 0.152 : 0.22).
+    let widths: Vec<f64> = result["removal_widths"].as_array().expect("widths").iter().filter_map(|v| v.as_f64()).collect();
+    assert_eq!(widths.len(), 3);
+    assert!((widths[0] / widths[2] - 0.117 / 0.22).abs() < 1e-3 && (widths[1] / widths[2] - 0.152 / 0.22).abs() < 1e-3);
     // The embedded viewer shows geometry.
     let rect: Vec<f64> = result["viewer"].as_array().expect("rect").iter().filter_map(|v| v.as_f64()).collect();
     let decoder = png::Decoder::new(std::fs::File::open(&shot).expect("png"));

@@ -111,6 +111,63 @@ function barChart(rows) {
   return svg;
 }
 
+/// A histogram as inline SVG: `h` is {bin_m, counts, above} (a `Histogram` of the metrics), drawn in
+/// millimetres; `caption` says what was measured.
+function histogramChart(h, caption) {
+  const ns = "http://www.w3.org/2000/svg";
+  const svg = document.createElementNS(ns, "svg");
+  const [width, height, left, bottom] = [640, 180, 48, 36];
+  svg.setAttribute("class", "chart histogram");
+  svg.setAttribute("viewBox", `0 0 ${width} ${height}`);
+  svg.setAttribute("width", "100%");
+  const max = Math.max(...h.counts, 1);
+  const barWidth = (width - left - 8) / h.counts.length;
+  const text = (x, y, content, anchor = "middle") => {
+    const t = document.createElementNS(ns, "text");
+    t.setAttribute("x", x); t.setAttribute("y", y); t.setAttribute("text-anchor", anchor); t.textContent = content;
+    return t;
+  };
+  h.counts.forEach((count, i) => {
+    const r = document.createElementNS(ns, "rect");
+    const barHeight = ((height - bottom - 8) * count) / max;
+    r.setAttribute("class", "bin");
+    r.setAttribute("x", left + i * barWidth); r.setAttribute("width", Math.max(1, barWidth - 1));
+    r.setAttribute("y", height - bottom - barHeight); r.setAttribute("height", barHeight);
+    r.dataset.count = count;
+    svg.append(r);
+  });
+  const mm = (m) => `${+(m * 1000).toPrecision(3)}`;
+  const upper = h.bin_m * h.counts.length;
+  svg.append(text(left, height - bottom + 14, "0"), text(left + (width - left - 8) / 2, height - bottom + 14, mm(upper / 2)),
+    text(width - 8, height - bottom + 14, mm(upper), "end"), text(left + (width - left - 8) / 2, height - 4, `${caption} (mm)`),
+    text(left - 4, 14, max.toLocaleString(), "end"), text(left - 4, height - bottom, "0", "end"));
+  const total = h.counts.reduce((a, b) => a + b, 0) + h.above;
+  const figure = el("figure", { class: "plot" }, svg,
+    el("figcaption", {}, `${total.toLocaleString()} points; ${h.above.toLocaleString()} beyond ${mm(upper)} mm.`));
+  return figure;
+}
+
+/// The removal rate of each method of a stage's `comparison` rows (the overlap-redundancy stage's
+/// table: the paper's algorithm against uniform and curvature sampling, Li et al. Table 1).
+function removalChart(rows) {
+  return barChart(rows.map((r) => [r.method, r.removal_rate, `${(r.removal_rate * 100).toFixed(1)} % (${r.removed.toLocaleString()} of ${r.points_before.toLocaleString()}, ${r.seconds.toFixed(2)} s)`]));
+}
+
+/// Plots that stages add to their reports: a removal comparison and a nearest-neighbour confidence
+/// histogram, each under the stage's name.
+function stagePlots(stages) {
+  const out = [];
+  for (const s of stages) {
+    if (Array.isArray(s.comparison) && s.comparison.length) {
+      out.push(el("h3", {}, `Removal rate against the baselines (${s.name})`), removalChart(s.comparison));
+    }
+    if (s.confidence_histogram) {
+      out.push(el("h3", {}, `Confidence (${s.name})`), histogramChart(s.confidence_histogram, "distance to the nearest real measurement"));
+    }
+  }
+  return out;
+}
+
 async function showJob(id, scroll = true) {
   selected = id;
   const res = await apiFetch(`${api}/jobs/${id}`);
@@ -154,10 +211,15 @@ async function showJob(id, scroll = true) {
         el("tr", {}, el("th", {}, "Reference"), el("td", {}, g.reference)),
         el("tr", {}, el("th", {}, "Median distance"), el("td", {}, mm(g.median_distance_m))),
         el("tr", {}, el("th", {}, "95th percentile"), el("td", {}, mm(g.p95_distance_m))),
-        el("tr", {}, el("th", {}, "Within 1 / 5 / 10 mm"), el("td", {}, `${pct(g.within_1mm)} / ${pct(g.within_5mm)} / ${pct(g.within_10mm)}`)))));
+        el("tr", {}, el("th", {}, "Within 1 / 5 / 10 mm"), el("td", {}, `${pct(g.within_1mm)} / ${pct(g.within_5mm)} / ${pct(g.within_10mm)}`)))),
+        histogramChart(g.histogram, `distance to the reference ${g.reference}`));
+    } else {
+      accuracy.replaceChildren(el("p", {}, "No ground truth in this archive."));
     }
+    document.getElementById("detail-plots").replaceChildren(...stagePlots(m.stages));
   } else {
     document.getElementById("detail-chart").replaceChildren();
+    document.getElementById("detail-plots").replaceChildren();
     stages.replaceChildren(...job.stages.map((s) => el("tr", {},
       el("td", {}, s.name), el("td", {}, s.state === "pending" ? "—" : s.seconds.toFixed(2)), el("td", { colspan: 2 }, s.state))));
   }

@@ -30,11 +30,26 @@ async def main(base, archive, out_png):
         src = await page.until("(f => f && !f.hidden && f.getAttribute('src'))(document.getElementById('detail-viewer'))", 30, "the viewer")
         await page.js("document.getElementById('detail-viewer').scrollIntoView()")
         await page.until("(f => f.contentDocument && f.contentDocument.querySelector('canvas') !== null)(document.getElementById('detail-viewer'))", 60, "the viewer's canvas")
+        # The accuracy histogram drawn from the job's metrics: its bars and the total they count.
+        histogram = await page.until(
+            "(s => s && s.querySelectorAll('rect.bin').length ? {bins: s.querySelectorAll('rect.bin').length,"
+            " counted: [...s.querySelectorAll('rect.bin')].reduce((a, r) => a + +r.dataset.count, 0)} : null)"
+            "(document.querySelector('#detail-accuracy svg.histogram'))", 30, "the accuracy histogram")
+        # The removal chart's renderer on a Table 1-shaped comparison (no stage produces one yet).
+        removal = await page.js(
+            "(svg => [...svg.querySelectorAll('rect')].map(r => +r.getAttribute('width')))(removalChart(["
+            "{method: 'uniform', removal_rate: 0.117, removed: 6741, points_before: 57612, seconds: 3.98},"
+            "{method: 'curvature', removal_rate: 0.152, removed: 8757, points_before: 57612, seconds: 4.12},"
+            "{method: 'gaussian', removal_rate: 0.22, removed: 12671, points_before: 57612, seconds: 3.58}]))")
         png = await page.stable_screenshot()
         rect = await page.js("(r => [r.x, r.y, r.width, r.height])(document.getElementById('detail-viewer').getBoundingClientRect())")
         with open(out_png, "wb") as f:
             f.write(png)
-        print(json.dumps({"job": job, "state": state, "viewer": rect, "viewer_src": src}), flush=True)
+        # A second picture of the job's figures (stage chart, tables, accuracy histogram).
+        await page.js("document.getElementById('detail-chart').scrollIntoView()")
+        with open(out_png[:-4] + "-metrics.png", "wb") as f:
+            f.write(await page.stable_screenshot())
+        print(json.dumps({"job": job, "state": state, "viewer": rect, "viewer_src": src, "histogram": histogram, "removal_widths": removal}), flush=True)
 
 
 if __name__ == "__main__":

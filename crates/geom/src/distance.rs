@@ -60,6 +60,49 @@ impl DistanceSummary {
     }
 }
 
+/// Distances counted in equal bins from 0 to a round upper bound (1, 2 or 5 × 10^k, the first at or
+/// above the 99th percentile, so one far outlier does not squash the plot); what lies beyond is
+/// counted in `above`. The page plots it; accuracy against a reference and the upsampling's
+/// nearest-neighbour confidence (Wang et al. §4) both use it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Histogram {
+    pub bin_m: f64,
+    pub counts: Vec<u64>,
+    pub above: u64,
+}
+
+impl Histogram {
+    /// `None` for an empty set or one with no finite distance.
+    pub fn of(distances: &[f64], bins: usize) -> Option<Self> {
+        let mut finite: Vec<f64> = distances.iter().copied().filter(|d| d.is_finite() && *d >= 0.0).collect();
+        if finite.is_empty() || bins == 0 {
+            return None;
+        }
+        let at = ((finite.len() - 1) as f64 * 0.99).round() as usize;
+        let (_, p99, _) = finite.select_nth_unstable_by(at, f64::total_cmp);
+        let upper = round_up(*p99);
+        let bin_m = upper / bins as f64;
+        let mut counts = vec![0u64; bins];
+        let mut above = 0u64;
+        for d in &finite {
+            match ((d / bin_m) as usize, *d > upper) {
+                (_, true) => above += 1,
+                (i, false) => counts[i.min(bins - 1)] += 1,
+            }
+        }
+        Some(Histogram { bin_m, counts, above })
+    }
+}
+
+/// The smallest of 1, 2 or 5 × 10^k at or above `x` (1 µm for zero).
+fn round_up(x: f64) -> f64 {
+    if x <= 1e-6 {
+        return 1e-6;
+    }
+    let decade = 10f64.powf(x.log10().floor());
+    [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * decade).find(|v| *v >= x * (1.0 - 1e-12)).unwrap_or(10.0 * decade)
+}
+
 /// The share of `distances` at or below `threshold`.
 pub fn fraction_within(distances: &[f64], threshold: f64) -> f64 {
     if distances.is_empty() {
@@ -92,5 +135,20 @@ mod tests {
         assert_eq!((s.median_m, s.p95_m, s.max_m), (50.0, 95.0, 100.0));
         assert!((fraction_within(&d, 9.0) - 10.0 / 101.0).abs() < 1e-12);
         assert!(DistanceSummary::of(&[]).is_none());
+    }
+
+    #[test]
+    fn a_histogram_counts_every_finite_distance_once_up_to_a_round_bound() {
+        // 0, 0.1, …, 9.9 mm and one far outlier: the bound is the 99th percentile rounded up, 1 cm.
+        let mut d: Vec<f64> = (0..100).map(|i| i as f64 * 1e-4).collect();
+        d.extend([5.0, f64::NAN, f64::INFINITY]);
+        let h = Histogram::of(&d, 20).expect("non-empty");
+        assert!((h.bin_m - 5e-4).abs() < 1e-15, "{}", h.bin_m);
+        assert_eq!(h.counts.iter().sum::<u64>() + h.above, 101);
+        assert_eq!(h.above, 1);
+        assert!(h.counts.iter().all(|c| *c == 5), "{:?}", h.counts);
+        assert_eq!(round_up(0.0031), 0.005);
+        assert_eq!(round_up(0.02), 0.02);
+        assert!(Histogram::of(&[f64::NAN], 10).is_none());
     }
 }

@@ -10,7 +10,7 @@ mod survey;
 
 pub use aabb::Aabb;
 pub use cloud::PointCloud;
-pub use distance::{DistanceSummary, distances_to_mesh, distances_to_points, fraction_within};
+pub use distance::{DistanceSummary, Histogram, distances_to_mesh, distances_to_points, fraction_within};
 pub use mesh::Mesh;
 pub use pose::{Pose, PoseError};
 pub use survey::{Camera, GroundTruth, Station, StationImage, Survey};

@@ -2,7 +2,7 @@
 //! surface (or reference points), and how far the input poses are from the true ones.
 
 use scanforge_geom::{
-    DistanceSummary, GroundTruth, Point3, Station, distances_to_mesh, distances_to_points, fraction_within,
+    DistanceSummary, Histogram, GroundTruth, Point3, Station, distances_to_mesh, distances_to_points, fraction_within,
 };
 use serde::Serialize;
 
@@ -19,6 +19,8 @@ pub struct Accuracy {
     pub within_1mm: f64,
     pub within_5mm: f64,
     pub within_10mm: f64,
+    /// The distances to the reference, binned for the page's plot (40 bins).
+    pub histogram: Histogram,
     /// Per station with a reference pose: how far its given pose is from it.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub poses: Vec<PoseError>,
@@ -30,6 +32,8 @@ pub struct PoseError {
     pub rotation_deg: f64,
     pub translation_m: f64,
 }
+
+const HISTOGRAM_BINS: usize = 40;
 
 /// `None` when there is nothing to compare against.
 pub fn accuracy(points: &[Point3], stations: &[Station], truth: &GroundTruth) -> Option<Accuracy> {
@@ -68,6 +72,7 @@ pub fn accuracy(points: &[Point3], stations: &[Station], truth: &GroundTruth) ->
         within_1mm: fraction_within(&distances, 1e-3),
         within_5mm: fraction_within(&distances, 5e-3),
         within_10mm: fraction_within(&distances, 1e-2),
+        histogram: Histogram::of(&distances, HISTOGRAM_BINS)?,
         poses,
     })
 }
