@@ -11,6 +11,12 @@ def laspy_read(path):
     return len(las.x) if len(las.xyz) else 0
 
 
+def laspy_parallel_read(path):
+    import laspy
+    las = laspy.read(path, laz_backend=laspy.LazBackend.LazrsParallel)
+    return len(las.x) if len(las.xyz) else 0
+
+
 def pye57_read(path):
     import pye57
     e = pye57.E57(path)
@@ -25,16 +31,19 @@ def open3d_read(path):
     return len(o3d.io.read_point_cloud(path).points)
 
 
-READERS = {".laz": ("laspy+lazrs", laspy_read), ".las": ("laspy", laspy_read), ".e57": ("pye57", pye57_read), ".ply": ("open3d", open3d_read)}
+# LAZ is timed with both of laspy's lazrs backends: single-threaded and parallel over chunks.
+READERS = {".laz": [("laspy+lazrs", laspy_read), ("laspy+lazrs-parallel", laspy_parallel_read)],
+           ".las": [("laspy", laspy_read)], ".e57": [("pye57", pye57_read)], ".ply": [("open3d", open3d_read)]}
 
 repeat = int(sys.argv[1])
 for path in sys.argv[2:]:
-    name, read = READERS[os.path.splitext(path)[1].lower()]
-    times, points = [], 0
-    for _ in range(repeat):
-        t = time.perf_counter()
-        points = read(path)
-        times.append(time.perf_counter() - t)
-    times.sort()
-    median = times[len(times) // 2]
-    print(json.dumps({"file": os.path.basename(path), "reader": name, "points": points, "median_s": round(median, 6), "points_per_s": round(points / median)}))
+    for name, read in READERS[os.path.splitext(path)[1].lower()]:
+        times, points = [], 0
+        for _ in range(repeat):
+            t = time.perf_counter()
+            points = read(path)
+            times.append(time.perf_counter() - t)
+        times.sort()
+        median = times[len(times) // 2]
+        print(json.dumps({"file": os.path.basename(path), "reader": name, "points": points,
+                          "median_s": round(median, 6), "points_per_s": round(points / median)}))

@@ -251,7 +251,7 @@ impl Normalize {
 
     fn between(min: f64, max: f64) -> Result<Self, FormatError> {
         let range = max - min;
-        if !(range >= 0.0) {
+        if range.is_nan() || range < 0.0 {
             return Err(corrupt(format!("a colour or intensity limit has minimum {min} and maximum {max}")));
         }
         Ok(Normalize { min, max, inverse_range: 1.0 / range })
