@@ -391,7 +391,7 @@ fn assert_recovered(server: &Server, id: &str) {
         .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
         .collect();
     artifacts.sort();
-    assert_eq!(artifacts, ["fused.laz", "fused.ply", "metrics.json"]);
+    assert_eq!(artifacts, ["fused.laz", "fused.ply", "metrics.json", "removed.ply"]);
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("runtime");
     assert_eq!(rt.block_on(integrity_check(&server.data_dir.join("jobs.db"))), "ok");
 }

@@ -238,11 +238,22 @@ fn the_page_uploads_an_archive_sees_it_succeed_and_opens_its_viewer() {
     let counted = bins.iter().filter_map(|c| c.as_u64()).sum::<u64>();
     assert_eq!(result["histogram"]["counted"].as_u64(), Some(counted));
     let fused = metrics["stages"].as_array().and_then(|s| s.last()).and_then(|s| s["points_out"].as_u64());
-    assert_eq!(Some(counted + histogram["above"].as_u64().unwrap_or(0)), fused, "every fused point is in the histogram");
-    // The removal chart draws bars in proportion to the rates (0.117 : 0.152 : 0.22).
-    let widths: Vec<f64> = result["removal_widths"].as_array().expect("widths").iter().filter_map(|v| v.as_f64()).collect();
-    assert_eq!(widths.len(), 3);
-    assert!((widths[0] / widths[2] - 0.117 / 0.22).abs() < 1e-3 && (widths[1] / widths[2] - 0.152 / 0.22).abs() < 1e-3);
+    assert_eq!(
+        Some(counted + histogram["above"].as_u64().unwrap_or(0)),
+        fused,
+        "every fused point is in the histogram"
+    );
+    // The removal chart draws the dedupe stage's rows, bars in proportion to their rates.
+    let stage = metrics["stages"].as_array().and_then(|s| s.iter().find(|s| s["name"] == "dedupe")).expect("dedupe");
+    let rates: Vec<f64> =
+        stage["comparison"].as_array().expect("rows").iter().filter_map(|r| r["removal_rate"].as_f64()).collect();
+    let widths: Vec<f64> =
+        result["removal_widths"].as_array().expect("widths").iter().filter_map(|v| v.as_f64()).collect();
+    assert_eq!(widths.len(), 4, "ours, the paper's variant, uniform, curvature");
+    let (widest, longest) = (rates.iter().copied().fold(0.0, f64::max), widths.iter().copied().fold(0.0, f64::max));
+    for (w, r) in widths.iter().zip(&rates) {
+        assert!((w / longest - r / widest).abs() < 0.01, "bar {w} for rate {r} of {rates:?}");
+    }
     // The embedded viewer shows geometry.
     let rect: Vec<f64> = result["viewer"].as_array().expect("rect").iter().filter_map(|v| v.as_f64()).collect();
     let decoder = png::Decoder::new(std::fs::File::open(&shot).expect("png"));

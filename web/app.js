@@ -88,24 +88,26 @@ function follow(job) {
   events.onerror = () => { events.close(); following.delete(job.id); };
 }
 
-/// A horizontal bar chart as inline SVG: rows of [label, value, text].
-function barChart(rows) {
+/// A horizontal bar chart as inline SVG: rows of [label, value, text]; labels take `labelWidth`
+/// and the longest bar `barWidth` (viewBox units), the text follows each bar.
+function barChart(rows, labelWidth = 110, barWidth = 420) {
   const max = Math.max(...rows.map((r) => r[1]), 1e-9);
   const ns = "http://www.w3.org/2000/svg";
   const svg = document.createElementNS(ns, "svg");
   const h = 22 * rows.length + 4;
   svg.setAttribute("class", "chart");
-  svg.setAttribute("viewBox", `0 0 640 ${h}`);
+  svg.setAttribute("viewBox", `0 0 ${labelWidth + barWidth + 220} ${h}`);
   svg.setAttribute("width", "100%");
   rows.forEach(([label, value, text], i) => {
     const y = 4 + 22 * i;
+    const width = Math.max(1, (value / max) * barWidth);
     const t = document.createElementNS(ns, "text");
     t.setAttribute("x", 0); t.setAttribute("y", y + 14); t.textContent = label;
     const r = document.createElementNS(ns, "rect");
-    r.setAttribute("x", 110); r.setAttribute("y", y); r.setAttribute("height", 16);
-    r.setAttribute("width", Math.max(1, (value / max) * 420));
+    r.setAttribute("x", labelWidth); r.setAttribute("y", y); r.setAttribute("height", 16);
+    r.setAttribute("width", width);
     const v = document.createElementNS(ns, "text");
-    v.setAttribute("x", 116 + Math.max(1, (value / max) * 420)); v.setAttribute("y", y + 14); v.textContent = text;
+    v.setAttribute("x", labelWidth + 6 + width); v.setAttribute("y", y + 14); v.textContent = text;
     svg.append(t, r, v);
   });
   return svg;
@@ -150,7 +152,19 @@ function histogramChart(h, caption) {
 /// The removal rate of each method of a stage's `comparison` rows (the overlap-redundancy stage's
 /// table: the paper's algorithm against uniform and curvature sampling, Li et al. Table 1).
 function removalChart(rows) {
-  return barChart(rows.map((r) => [r.method, r.removal_rate, `${(r.removal_rate * 100).toFixed(1)} % (${r.removed.toLocaleString()} of ${r.points_before.toLocaleString()}, ${r.seconds.toFixed(2)} s)`]));
+  return barChart(rows.map((r) => [r.method, r.removal_rate, `${(r.removal_rate * 100).toFixed(1)} % (${r.removed.toLocaleString()} of ${r.points_before.toLocaleString()}, ${r.seconds.toFixed(2)} s)`]), 290, 240);
+}
+
+/// What each method's removal cost: Chamfer and Hausdorff distances to the cloud before, and
+/// against the reference (when there is one) the median distance and the completeness.
+function comparisonTable(rows) {
+  const mm = (v) => (v === undefined ? "—" : `${(v * 1000).toFixed(3)} mm`);
+  const pct = (v) => (v === undefined ? "—" : `${(v * 100).toFixed(2)} %`);
+  return el("table", { class: "comparison" },
+    el("thead", {}, el("tr", {}, ...["Method", "Kept", "Removed", "Seconds", "Chamfer", "Hausdorff", "Accuracy (median)", "Completeness"].map((h) => el("th", {}, h)))),
+    el("tbody", {}, ...rows.map((r) => el("tr", {},
+      el("td", {}, r.method), el("td", {}, r.points_after.toLocaleString()), el("td", {}, pct(r.removal_rate)), el("td", {}, r.seconds.toFixed(3)),
+      el("td", {}, mm(r.chamfer_m)), el("td", {}, mm(r.hausdorff_m)), el("td", {}, mm(r.accuracy_median_m)), el("td", {}, pct(r.completeness))))));
 }
 
 /// Plots that stages add to their reports: a removal comparison and a nearest-neighbour confidence
@@ -159,7 +173,7 @@ function stagePlots(stages) {
   const out = [];
   for (const s of stages) {
     if (Array.isArray(s.comparison) && s.comparison.length) {
-      out.push(el("h3", {}, `Removal rate against the baselines (${s.name})`), removalChart(s.comparison));
+      out.push(el("h3", {}, `Removal rate against the baselines (${s.name})`), removalChart(s.comparison), comparisonTable(s.comparison));
     }
     if (s.confidence_histogram) {
       out.push(el("h3", {}, `Confidence (${s.name})`), histogramChart(s.confidence_histogram, "distance to the nearest real measurement"));

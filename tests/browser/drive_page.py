@@ -35,12 +35,10 @@ async def main(base, archive, out_png):
             "(s => s && s.querySelectorAll('rect.bin').length ? {bins: s.querySelectorAll('rect.bin').length,"
             " counted: [...s.querySelectorAll('rect.bin')].reduce((a, r) => a + +r.dataset.count, 0)} : null)"
             "(document.querySelector('#detail-accuracy svg.histogram'))", 30, "the accuracy histogram")
-        # The removal chart's renderer on a Table 1-shaped comparison (no stage produces one yet).
-        removal = await page.js(
-            "(svg => [...svg.querySelectorAll('rect')].map(r => +r.getAttribute('width')))(removalChart(["
-            "{method: 'uniform', removal_rate: 0.117, removed: 6741, points_before: 57612, seconds: 3.98},"
-            "{method: 'curvature', removal_rate: 0.152, removed: 8757, points_before: 57612, seconds: 4.12},"
-            "{method: 'gaussian', removal_rate: 0.22, removed: 12671, points_before: 57612, seconds: 3.58}]))")
+        # The removal-rate chart of the dedupe stage's comparison rows: one bar per method.
+        removal = await page.until(
+            "(s => s && s.querySelectorAll('rect').length ? [...s.querySelectorAll('rect')].map(r => +r.getAttribute('width')) : null)"
+            "(document.querySelector('#detail-plots svg'))", 30, "the removal chart")
         png = await page.stable_screenshot()
         rect = await page.js("(r => [r.x, r.y, r.width, r.height])(document.getElementById('detail-viewer').getBoundingClientRect())")
         with open(out_png, "wb") as f:

@@ -77,6 +77,9 @@ pub fn run_archive(
     let started = Instant::now();
     write_file(out_dir, "fused.ply", |w| ply::write_cloud(&output.fused, w))?;
     write_laz(out_dir, "fused.laz", &output.fused)?;
+    if !output.removed.is_empty() {
+        write_file(out_dir, "removed.ply", |w| ply::write_cloud(&output.removed, w))?;
+    }
     let metrics = &mut output.metrics;
     metrics.stages.insert(0, load);
     for (station, n) in &report.dropped_non_finite {

@@ -34,8 +34,7 @@ fn oracle(path: &Path) -> Vec<Oracle> {
     for pc in reader.pointclouds() {
         let mut points = reader.pointcloud_simple(&pc).expect("crate reads it");
         points.apply_pose(false);
-        let mut o =
-            Oracle { positions: vec![], colors: vec![], intensity: vec![], row_col: vec![], invalid: 0 };
+        let mut o = Oracle { positions: vec![], colors: vec![], intensity: vec![], row_col: vec![], invalid: 0 };
         for p in points {
             let p = p.expect("point");
             let CartesianCoordinate::Valid { x, y, z } = p.cartesian else {

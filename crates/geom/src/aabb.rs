@@ -38,6 +38,11 @@ impl Aabb {
         [self.max[0] - self.min[0], self.max[1] - self.min[1], self.max[2] - self.min[2]]
     }
 
+    /// Whether `p` lies inside the box or on its boundary.
+    pub fn contains(&self, p: &Point3) -> bool {
+        (0..3).all(|a| self.min[a] <= p[a] && p[a] <= self.max[a])
+    }
+
     /// Length of the box's diagonal.
     pub fn diagonal(&self) -> f64 {
         let e = self.extent();

@@ -4,15 +4,19 @@
 mod aabb;
 mod cloud;
 mod distance;
+mod local_shape;
 mod mesh;
 mod pose;
+mod random;
 mod survey;
 
 pub use aabb::Aabb;
 pub use cloud::PointCloud;
 pub use distance::{DistanceSummary, Histogram, distances_to_mesh, distances_to_points, fraction_within};
+pub use local_shape::surface_variation;
 pub use mesh::Mesh;
 pub use pose::{Pose, PoseError};
+pub use random::unit_hash;
 pub use survey::{Camera, GroundTruth, Station, StationImage, Survey};
 
 /// A position in metres.

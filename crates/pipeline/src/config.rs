@@ -1,5 +1,5 @@
 use crate::PipelineError;
-use crate::stages::thin;
+use crate::stages::{dedupe, thin};
 use serde::{Deserialize, Serialize};
 
 /// A job's pipeline configuration: one section per stage. Unknown keys are errors.
@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 #[serde(default, deny_unknown_fields)]
 pub struct PipelineConfig {
     pub thin: thin::Params,
+    pub dedupe: dedupe::Params,
 }
 
 impl PipelineConfig {
@@ -19,7 +20,8 @@ impl PipelineConfig {
     }
 
     pub fn validate(&self) -> Result<(), PipelineError> {
-        self.thin.validate()
+        self.thin.validate()?;
+        self.dedupe.validate()
     }
 }
 

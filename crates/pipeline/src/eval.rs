@@ -2,7 +2,7 @@
 //! surface (or reference points), and how far the input poses are from the true ones.
 
 use scanforge_geom::{
-    DistanceSummary, Histogram, GroundTruth, Point3, Station, distances_to_mesh, distances_to_points, fraction_within,
+    DistanceSummary, GroundTruth, Histogram, Point3, Station, distances_to_mesh, distances_to_points, fraction_within,
 };
 use serde::Serialize;
 

@@ -1,7 +1,7 @@
 //! The order of the stages (Li et al. §2, with the reordering of `shared/design/papers.md` A1):
-//! to world → thin → merge, then the accuracy against ground truth.
+//! to world → thin → overlap redundancy elimination → merge, then the accuracy against ground truth.
 
-use crate::stages::{merge, thin, to_world};
+use crate::stages::{dedupe, merge, thin, to_world};
 use crate::{InputSummary, Metrics, PipelineConfig, PipelineError, Progress, StageReport, eval};
 use scanforge_geom::{Aabb, PointCloud, Survey};
 use std::time::Instant;
@@ -10,11 +10,13 @@ use std::time::Instant;
 #[derive(Debug, Clone)]
 pub struct Output {
     pub fused: PointCloud,
+    /// The points overlap redundancy elimination replaced or dropped (empty when it is off).
+    pub removed: PointCloud,
     pub metrics: Metrics,
 }
 
 /// The stage names in running order (for progress and the stage registry).
-pub const STAGES: &[&str] = &[to_world::NAME, thin::NAME, merge::NAME, "evaluate"];
+pub const STAGES: &[&str] = &[to_world::NAME, thin::NAME, dedupe::NAME, merge::NAME, "evaluate"];
 
 /// Runs the whole pipeline on a survey.
 pub fn run(survey: &Survey, config: &PipelineConfig, progress: &dyn Progress) -> Result<Output, PipelineError> {
@@ -43,16 +45,23 @@ pub fn run(survey: &Survey, config: &PipelineConfig, progress: &dyn Progress) ->
         .filter_map(PointCloud::bounds)
         .reduce(|a, b| a.union(&b))
         .unwrap_or(Aabb { min: [0.0; 3], max: [0.0; 3] });
-    let resolved = PipelineConfig { thin: config.thin.resolved(&bounds) };
+    let thin = config.thin.resolved(&bounds);
+    let dedupe = config.dedupe.resolved(thin.voxel_size_m.unwrap_or(bounds.diagonal() / 400.0));
+    let resolved = PipelineConfig { thin, dedupe };
     let mut s = stage(1);
     let thinned = thin::run(world, &resolved.thin, progress, &mut s.0)?;
     finish(s, &mut stages);
 
     let mut s = stage(2);
-    let fused = merge::run(thinned, &mut s.0)?;
+    let origins: Vec<_> = survey.stations.iter().map(|st| st.pose.translation()).collect();
+    let deduped = dedupe::run(thinned, &origins, &survey.ground_truth, &resolved.dedupe, progress, &mut s.0)?;
     finish(s, &mut stages);
 
     let mut s = stage(3);
+    let fused = merge::run(vec![deduped.fused], &mut s.0)?;
+    finish(s, &mut stages);
+
+    let mut s = stage(4);
     s.0.points_in = fused.len();
     s.0.points_out = fused.len();
     let ground_truth = eval::accuracy(&fused.positions, &survey.stations, &survey.ground_truth);
@@ -66,7 +75,7 @@ pub fn run(survey: &Survey, config: &PipelineConfig, progress: &dyn Progress) ->
         config: resolved,
         warnings: Vec::new(),
     };
-    Ok(Output { fused, metrics })
+    Ok(Output { fused, removed: deduped.removed, metrics })
 }
 
 #[cfg(test)]
@@ -106,13 +115,28 @@ mod tests {
             stations: vec![a, b],
             ground_truth: GroundTruth { mesh: Some(mesh), ..Default::default() },
         };
-        let config = PipelineConfig { thin: thin::Params { voxel_size_m: Some(0.01), ..Default::default() } };
+        let config = PipelineConfig {
+            thin: thin::Params { voxel_size_m: Some(0.01), ..Default::default() },
+            dedupe: dedupe::Params { enabled: false, ..Default::default() },
+        };
         let out = run(&survey, &config, &NoProgress).expect("runs");
         let accuracy = out.metrics.ground_truth.as_ref().expect("has ground truth");
         assert!(accuracy.p95_distance_m < 1e-9, "{accuracy:?}");
         // Two 1 m² patches overlapping by half, thinned to 1 cm voxels per station: ~2 × 100².
         assert!((out.fused.len() as f64 - 20_000.0).abs() < 600.0, "{}", out.fused.len());
+        // With the overlap redundancy eliminated, the half-metre overlap is there once: ~1.5 × 100².
+        let deduped =
+            run(&survey, &PipelineConfig { dedupe: dedupe::Params::default(), ..config }, &NoProgress).expect("runs");
+        assert!((deduped.fused.len() as f64 - 15_000.0).abs() < 600.0, "{}", deduped.fused.len());
+        assert_eq!(deduped.fused.len() + deduped.removed.len() - count_barycentres(&deduped), out.fused.len());
+        let accuracy = deduped.metrics.ground_truth.as_ref().expect("has ground truth");
+        assert!(accuracy.p95_distance_m < 1e-9, "barycentres of a plane stay on it: {accuracy:?}");
         assert_eq!(out.metrics.stages.iter().map(|s| s.name).collect::<Vec<_>>(), STAGES);
+    }
+
+    fn count_barycentres(out: &Output) -> usize {
+        let dedupe = out.metrics.stages.iter().find(|s| s.name == dedupe::NAME).expect("dedupe ran");
+        dedupe.extra["barycentres"].as_u64().expect("counted") as usize
     }
 
     #[test]

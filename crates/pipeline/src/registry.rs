@@ -1,7 +1,7 @@
 //! The stage registry (as PDAL's): each stage's name, summary and parameter schema with defaults,
 //! served by `GET /api/v1/stages` so a client can build its form from it.
 
-use crate::stages::{merge, thin, to_world};
+use crate::stages::{dedupe, merge, thin, to_world};
 use serde::Serialize;
 use utoipa::PartialSchema;
 
@@ -35,6 +35,14 @@ pub fn stages() -> Vec<StageInfo> {
             config_key: Some("thin"),
             defaults: serde_json::to_value(thin::Params::default()).unwrap_or_default(),
             schema: serde_json::to_value(thin::Params::schema()).unwrap_or_default(),
+        },
+        StageInfo {
+            name: dedupe::NAME,
+            summary: "Overlap redundancy elimination: exact duplicates removed, each neighbourhood of the overlap between stations replaced by its Gaussian-weighted barycentre; compared with uniform and curvature sampling at the same removal rate.",
+            source: "Li et al. §4, Eq. 1 and Table 1",
+            config_key: Some("dedupe"),
+            defaults: serde_json::to_value(dedupe::Params::default()).unwrap_or_default(),
+            schema: serde_json::to_value(dedupe::Params::schema()).unwrap_or_default(),
         },
         StageInfo {
             name: merge::NAME,

@@ -184,40 +184,9 @@ pub fn simulate(options: &Options) -> std::io::Result<(Vec<u8>, Summary)> {
 pub fn integrity(mesh: &Mesh, clouds: &[(String, PointCloud, Pose, Pose)], tau: f64, samples: usize, seed: u64) -> f64 {
     let world: Vec<[f64; 3]> =
         clouds.iter().flat_map(|(_, c, _, truth)| c.positions.iter().map(move |p| truth.apply(p))).collect();
-    let surface = sample_surface(mesh, samples, seed);
+    let surface = mesh.surface_samples(samples, seed);
     let d = scanforge_geom::distances_to_points(&surface, &world);
     scanforge_geom::fraction_within(&d, tau)
-}
-
-/// Points spread uniformly over the mesh's area.
-pub fn sample_surface(mesh: &Mesh, n: usize, seed: u64) -> Vec<[f64; 3]> {
-    let areas: Vec<f64> = mesh
-        .faces
-        .iter()
-        .map(|f| {
-            let [a, b, c] = f.map(|i| nalgebra::Vector3::from(mesh.vertices[i as usize]));
-            0.5 * (b - a).cross(&(c - a)).norm()
-        })
-        .collect();
-    let mut cumulative = Vec::with_capacity(areas.len());
-    let mut total = 0.0;
-    for a in &areas {
-        total += a;
-        cumulative.push(total);
-    }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5A4D);
-    (0..n)
-        .map(|_| {
-            let t = rng.random::<f64>() * total;
-            let i = cumulative.partition_point(|&c| c < t).min(mesh.faces.len() - 1);
-            let [a, b, c] = mesh.faces[i].map(|k| mesh.vertices[k as usize]);
-            let (mut u, mut v) = (rng.random::<f64>(), rng.random::<f64>());
-            if u + v > 1.0 {
-                (u, v) = (1.0 - u, 1.0 - v);
-            }
-            std::array::from_fn(|k| a[k] + u * (b[k] - a[k]) + v * (c[k] - a[k]))
-        })
-        .collect()
 }
 
 /// An equirectangular panorama (upsampling paper Eq. 1–2) from `pose` (camera → world): the hit

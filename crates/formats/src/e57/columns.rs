@@ -85,7 +85,10 @@ fn read_streams(
     while streams.iter().zip(&needed).any(|(s, n)| s.len() < *n) {
         let start = cursor.position();
         if start + 4 > section_end {
-            return Err(corrupt(format!("a scan's data ends after {} of its {records} points", complete(&streams, widths))));
+            return Err(corrupt(format!(
+                "a scan's data ends after {} of its {records} points",
+                complete(&streams, widths)
+            )));
         }
         let [kind, _flags, l0, l1] = cursor.read_array()?;
         let length = u64::from(u16::from_le_bytes([l0, l1])) + 1;

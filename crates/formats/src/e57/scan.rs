@@ -130,7 +130,14 @@ impl<'c> Fields<'c> {
 
 /// A state field's value at point `i`: the stored one, else `present` when the data it qualifies
 /// exists, else `absent`. States outside `0..=max` are a corrupt file.
-fn state(column: Option<&Column>, i: usize, present: bool, absent: i64, max: i64, what: &str) -> Result<i64, FormatError> {
+fn state(
+    column: Option<&Column>,
+    i: usize,
+    present: bool,
+    absent: i64,
+    max: i64,
+    what: &str,
+) -> Result<i64, FormatError> {
     let value = match column {
         Some(c) => c[i] as i64,
         None if present => 0,
@@ -240,7 +247,9 @@ impl Normalize {
             Some(RecordDataType::Single { min, max }) => {
                 Self::between(f64::from(min.unwrap_or(f32::MIN)), f64::from(max.unwrap_or(f32::MAX)))
             }
-            Some(RecordDataType::Double { min, max }) => Self::between(min.unwrap_or(f64::MIN), max.unwrap_or(f64::MAX)),
+            Some(RecordDataType::Double { min, max }) => {
+                Self::between(min.unwrap_or(f64::MIN), max.unwrap_or(f64::MAX))
+            }
             Some(RecordDataType::ScaledInteger { min, max, scale, offset }) => {
                 Self::between(*min as f64 * scale + offset, *max as f64 * scale + offset)
             }
