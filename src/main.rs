@@ -1,6 +1,7 @@
 //! `scanforge`: the service (`serve`), the pipeline without a server (`run`), and tools
 //! (`inspect`, `sample`). Thin: each subcommand calls into the workspace's crates.
 
+mod bench_dedupe;
 mod progress_bar;
 
 use anyhow::{Context, Result};
@@ -206,6 +207,16 @@ enum BenchWhat {
         #[arg(long, default_value_t = 7)]
         repeat: usize,
     },
+    /// Overlap redundancy elimination on an archive (after the pipeline's world transform and
+    /// thinning), and voxel averaging of the same merged cloud; `--merged-out` writes that cloud
+    /// as PLY for `scripts/bench-dedupe.py`.
+    Dedupe {
+        archive: PathBuf,
+        #[arg(long, default_value_t = 7)]
+        repeat: usize,
+        #[arg(long)]
+        merged_out: Option<PathBuf>,
+    },
     /// Cast `--rays` rays from the centre of a simulated scene on all cores; writes the scene
     /// mesh (`--mesh-out`) and the rays (`--rays-out`, float32 ox oy oz dx dy dz) for a peer.
     Raycast {
@@ -315,6 +326,9 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Token { action, data_dir } => runtime()?.block_on(token(action, &data_dir)),
         Command::Bench { what: BenchWhat::Read { files, repeat } } => bench_read(&files, repeat),
+        Command::Bench { what: BenchWhat::Dedupe { archive, repeat, merged_out } } => {
+            bench_dedupe::bench_dedupe(&archive, repeat, merged_out.as_deref())
+        }
         Command::Bench { what: BenchWhat::Raycast { scene, rays, repeat, mesh_out, rays_out } } => {
             bench_raycast(scene, rays, repeat, mesh_out.as_deref(), rays_out.as_deref())
         }

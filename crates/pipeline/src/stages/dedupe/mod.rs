@@ -48,11 +48,21 @@ pub struct Params {
     /// Also run the other overlap test and the uniform and curvature baselines at the same removal
     /// rate, and measure what each costs (Table 1 of the paper, with Chamfer/Hausdorff distances).
     pub compare: bool,
+    /// Above this many input points the comparison is skipped (it costs several times the
+    /// elimination itself: neighbour searches and distances to the reference for four clouds).
+    pub compare_max_points: usize,
 }
 
 impl Default for Params {
     fn default() -> Self {
-        Params { enabled: true, overlap: Overlap::Voxels, radius_m: None, precision_weighting: true, compare: true }
+        Params {
+            enabled: true,
+            overlap: Overlap::Voxels,
+            radius_m: None,
+            precision_weighting: true,
+            compare: true,
+            compare_max_points: 2_000_000,
+        }
     }
 }
 
@@ -283,10 +293,18 @@ pub fn run(
     report.set("overlap_points", ours.overlap_points);
     report.set("barycentres", ours.neighbourhoods);
     report.set("removal_rate", (before - fused.len()) as f64 / before.max(1) as f64);
+    report.set("elimination_seconds", seconds);
     progress.fraction(0.3);
-    if params.compare {
+    if params.compare && before <= params.compare_max_points {
+        let started = Instant::now();
         let rows = compare(&merged, &fused, seconds, truth, params, progress).ok_or_else(cancelled)?;
         report.set("comparison", serde_json::to_value(rows).unwrap_or_default());
+        report.set("comparison_seconds", started.elapsed().as_secs_f64());
+    } else if params.compare {
+        report.set(
+            "comparison_skipped",
+            format!("{before} points is above dedupe.compare_max_points ({})", params.compare_max_points),
+        );
     }
     let removed = merged.cloud.select(&ours.removed);
     Ok(Deduped { fused, removed })
@@ -346,4 +364,51 @@ fn compare(
     rows.push(row("curvature sampling".into(), &curvature, curvature_seconds));
     progress.fraction(1.0);
     Some(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::NoProgress;
+
+    /// A plane `z = height` over `[x0, x0 + 1] × [0, 1]`, every 5 mm.
+    fn plane(x0: f64, height: f64) -> Vec<Point3> {
+        (0..200 * 200).map(|i| [x0 + (i % 200) as f64 * 0.005, (i / 200) as f64 * 0.005, height]).collect()
+    }
+
+    fn run_with(clouds: Vec<PointCloud>, params: Params) -> (Deduped, StageReport) {
+        let mut report = StageReport::new(NAME);
+        let origins = vec![[0.5, 0.5, 1.0]; clouds.len()];
+        let out = run(clouds, &origins, &GroundTruth::default(), &params.resolved(0.01), &NoProgress, &mut report)
+            .expect("runs");
+        (out, report)
+    }
+
+    #[test]
+    fn the_box_test_calls_a_whole_room_overlap_where_shared_voxels_find_none() {
+        // Station A: a floor with a 1 m post in one corner, so its box spans z 0–1. Station B: a
+        // shelf at z = 0.5, inside A's box but on no surface A saw.
+        let mut a = plane(0.0, 0.0);
+        a.extend((0..200).map(|i| [0.0, 0.0, i as f64 * 0.005]));
+        let (a, b) = (PointCloud::from_positions(a), PointCloud::from_positions(plane(0.0037, 0.5)));
+        let params = Params { compare: false, precision_weighting: false, ..Params::default() };
+        let (_, voxels) = run_with(vec![a.clone(), b.clone()], params.clone());
+        let (_, boxes) = run_with(vec![a, b], Params { overlap: Overlap::Boxes, ..params });
+        let figure = |r: &StageReport, key: &str| r.extra[key].as_u64().expect(key);
+        assert!(figure(&voxels, "overlap_points") < 100, "{:?}", voxels.extra);
+        assert!(figure(&boxes, "overlap_points") >= 39_000, "{:?}", boxes.extra);
+        // On B's own points, the box test then merges neighbours of one station as if redundant.
+        assert!(boxes.points_out + 1_000 < voxels.points_out, "{} vs {}", boxes.points_out, voxels.points_out);
+    }
+
+    #[test]
+    fn exact_duplicates_go_first_and_large_inputs_skip_the_comparison() {
+        let a = PointCloud::from_positions(plane(0.0, 0.0));
+        let (out, report) = run_with(vec![a.clone(), a], Params { compare_max_points: 1_000, ..Params::default() });
+        assert_eq!(report.extra["exact_duplicates"], 40_000);
+        // The copy's voxels are shared, so the 5 mm points left merge four to a 1 cm voxel.
+        assert_eq!(out.fused.len(), 10_000);
+        assert!(report.extra["comparison_skipped"].as_str().expect("said").contains("compare_max_points"));
+        assert!(!report.extra.contains_key("comparison"));
+    }
 }
