@@ -110,6 +110,9 @@ fn the_websocket_speaks_viser_1_1_1_like_the_real_server() {
     assert!(ours.contains("precision: 'float32'") && !ours.contains("precision: 'float16'"));
     assert!(ours.contains("glb_data: <bin") && ours.contains("head=b'glTF\\x02"), "a GLB travels inline");
     assert!(ours.contains("_markdown: '**Job**"), "the metrics panel");
+    for node in ["/fused", "/ground_truth", "/dedupe/removed", "/stations/bun000"] {
+        assert!(ours.contains(&format!("name = '{node}'")), "the scene has {node}");
+    }
     server.stop();
 }
 

@@ -38,6 +38,9 @@ pub const MESH_COLOR: [u8; 3] = [235, 90, 150];
 const ARTIFACT_NODES: &[(&str, &str)] =
     &[("mesh.ply", "/mesh"), ("removed.ply", "/dedupe/removed"), ("dense.ply", "/dense")];
 
+/// The colour of dedupe's removed points (orange).
+const REMOVED_COLOR: [u8; 3] = [255, 140, 0];
+
 /// The scenes of the jobs being viewed.
 #[derive(Default)]
 pub struct Viewers {
@@ -335,6 +338,8 @@ fn load_artifact_clouds(
         let keep = stride_indices(data.cloud.len(), MAX_POINTS_PER_NODE);
         let points: Vec<[f32; 3]> = keep.iter().map(|&i| frame.local(&data.cloud.positions[i])).collect();
         let colors = match &data.cloud.colors {
+            // The removed points in one colour, so they stand out against the fused cloud.
+            _ if name == "removed.ply" => vec![REMOVED_COLOR; points.len()],
             Some(c) => keep.iter().map(|&i| c[i]).collect(),
             None => height_colors(&points),
         };
