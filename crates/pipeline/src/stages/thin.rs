@@ -6,7 +6,7 @@ use crate::{PipelineError, Progress, StageReport};
 use rayon::prelude::*;
 use scanforge_geom::{Aabb, PointCloud};
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use foldhash::{HashMap, HashMapExt};
 
 pub const NAME: &str = "thin";
 /// Derived voxel edge: this fraction of the survey's bounding-box diagonal …

@@ -7,7 +7,7 @@
 //!   of the point's index, so the result is repeatable.
 
 use scanforge_geom::{Point3, surface_variation, unit_hash};
-use std::collections::HashSet;
+use foldhash::{HashSet, HashSetExt};
 
 const BISECTION_STEPS: usize = 40;
 pub const NEIGHBOURS: usize = 16;

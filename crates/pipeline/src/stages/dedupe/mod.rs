@@ -24,7 +24,7 @@ use barycentre::gaussian_barycentre;
 use rayon::prelude::*;
 use scanforge_geom::{Aabb, GroundTruth, Point3, PointCloud};
 use serde::{Deserialize, Serialize};
-use std::collections::HashSet;
+use foldhash::{HashSet, HashSetExt};
 use std::time::Instant;
 
 pub const NAME: &str = "dedupe";

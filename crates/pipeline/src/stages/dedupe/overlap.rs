@@ -9,7 +9,7 @@
 use super::Merged;
 use scanforge_geom::Aabb;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use foldhash::{HashMap, HashMapExt};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
