@@ -3,10 +3,10 @@
 //! stations survives for registration and dedupe to use.
 
 use crate::{PipelineError, Progress, StageReport};
+use foldhash::{HashMap, HashMapExt};
 use rayon::prelude::*;
 use scanforge_geom::{Aabb, PointCloud};
 use serde::{Deserialize, Serialize};
-use foldhash::{HashMap, HashMapExt};
 
 pub const NAME: &str = "thin";
 /// Derived voxel edge: this fraction of the survey's bounding-box diagonal …

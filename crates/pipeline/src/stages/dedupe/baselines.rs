@@ -6,8 +6,8 @@
 //!   surface variation over `NEIGHBOURS` neighbours, `c` found by bisection; the draw is a fixed hash
 //!   of the point's index, so the result is repeatable.
 
-use scanforge_geom::{Point3, surface_variation, unit_hash};
 use foldhash::{HashSet, HashSetExt};
+use scanforge_geom::{Point3, surface_variation, unit_hash};
 
 const BISECTION_STEPS: usize = 40;
 pub const NEIGHBOURS: usize = 16;

@@ -21,10 +21,10 @@ pub use overlap::Overlap;
 
 use crate::{PipelineError, Progress, StageReport};
 use barycentre::gaussian_barycentre;
+use foldhash::{HashSet, HashSetExt};
 use rayon::prelude::*;
 use scanforge_geom::{Aabb, GroundTruth, Point3, PointCloud};
 use serde::{Deserialize, Serialize};
-use foldhash::{HashSet, HashSetExt};
 use std::time::Instant;
 
 pub const NAME: &str = "dedupe";
@@ -347,21 +347,21 @@ fn compare(
     ));
     progress.fraction(0.55);
     let target = fused.len();
+    // A baseline's row: the points it keeps and the seconds its (tuned) selection took.
+    let baseline = |method: &str, select: &dyn Fn() -> Vec<usize>| {
+        let started = Instant::now();
+        let kept = select();
+        let seconds = started.elapsed().as_secs_f64();
+        let points: Vec<Point3> = kept.iter().map(|&i| before[i]).collect();
+        row(method.into(), &points, seconds)
+    };
     let (_, edge) = baselines::uniform(before, target, r);
-    let started = Instant::now();
-    let kept = baselines::first_per_voxel(before, edge);
-    let uniform_seconds = started.elapsed().as_secs_f64();
-    let uniform: Vec<Point3> = kept.iter().map(|&i| before[i]).collect();
-    rows.push(row("uniform sampling".into(), &uniform, uniform_seconds));
+    rows.push(baseline("uniform sampling", &|| baselines::first_per_voxel(before, edge)));
     progress.fraction(0.75);
     if progress.cancelled() {
         return None;
     }
-    let started = Instant::now();
-    let kept = baselines::curvature(before, target);
-    let curvature_seconds = started.elapsed().as_secs_f64();
-    let curvature: Vec<Point3> = kept.iter().map(|&i| before[i]).collect();
-    rows.push(row("curvature sampling".into(), &curvature, curvature_seconds));
+    rows.push(baseline("curvature sampling", &|| baselines::curvature(before, target)));
     progress.fraction(1.0);
     Some(rows)
 }

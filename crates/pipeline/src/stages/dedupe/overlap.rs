@@ -7,9 +7,9 @@
 //!   surface.
 
 use super::Merged;
+use foldhash::{HashMap, HashMapExt};
 use scanforge_geom::Aabb;
 use serde::{Deserialize, Serialize};
-use foldhash::{HashMap, HashMapExt};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
