@@ -6,7 +6,7 @@
 //!   calls nearly everything overlap; the voxel test finds where two stations really saw the same
 //!   surface.
 
-use super::Merged;
+use super::eliminate::Merged;
 use foldhash::{HashMap, HashMapExt};
 use scanforge_geom::Aabb;
 use serde::{Deserialize, Serialize};
