@@ -174,6 +174,8 @@ function stagePlots(stages) {
   for (const s of stages) {
     if (Array.isArray(s.comparison) && s.comparison.length) {
       out.push(el("h3", {}, `Removal rate against the baselines (${s.name})`), removalChart(s.comparison), comparisonTable(s.comparison));
+    } else if (s.comparison_skipped) {
+      out.push(el("h3", {}, `Removal rate against the baselines (${s.name})`), el("p", {}, `Not compared: ${s.comparison_skipped}.`));
     }
     if (s.confidence_histogram) {
       out.push(el("h3", {}, `Confidence (${s.name})`), histogramChart(s.confidence_histogram, "distance to the nearest real measurement"));
