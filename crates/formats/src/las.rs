@@ -8,8 +8,12 @@ use std::io::Cursor;
 pub fn read_las(bytes: &[u8], limits: &Limits) -> Result<PointCloud, FormatError> {
     let bad = |e: las::Error| FormatError::invalid(Problem::new(format!("unreadable LAS/LAZ: {e}")));
     check_layout(bytes)?;
-    // The reader needs an owned, 'static source.
-    let mut reader = las::Reader::new(Cursor::new(bytes.to_vec())).map_err(bad)?;
+    // The reader needs an owned, 'static source. Opening it already sets up the LAZ decoder, so a
+    // panic there is contained like one in decoding (below).
+    let gave_up = || FormatError::invalid(Problem::new("the LAZ stream is corrupt (the decoder gave up)"));
+    let mut reader = std::panic::catch_unwind(|| las::Reader::new(Cursor::new(bytes.to_vec())))
+        .map_err(|_| gave_up())?
+        .map_err(bad)?;
     let declared = reader.header().number_of_points();
     if declared > limits.max_points_per_cloud {
         return Err(FormatError::TooLarge(Problem::new(format!(
@@ -33,7 +37,7 @@ pub fn read_las(bytes: &[u8], limits: &Limits) -> Result<PointCloud, FormatError
     // The `laz` decoder asserts on some corrupt streams (found by tests/mutations.rs): a panic
     // there is the file's fault, reported as such, not a crash of the upload or the job.
     let data = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| reader.read_all()))
-        .map_err(|_| FormatError::invalid(Problem::new("the LAZ stream is corrupt (the decoder gave up)")))?
+        .map_err(|_| gave_up())?
         .map_err(bad)?;
     if (data.len() as u64) < declared {
         return Err(FormatError::invalid(Problem::new(format!(
@@ -46,6 +50,79 @@ pub fn read_las(bytes: &[u8], limits: &Limits) -> Result<PointCloud, FormatError
     let colors = data.rgb().map(|rgb| rgb.map(|(r, g, b)| [(r >> 8) as u8, (g >> 8) as u8, (b >> 8) as u8]).collect());
     let time = data.gps_time().map(|t| t.collect());
     Ok(PointCloud { positions, intensity: Some(intensity), colors, time, ..Default::default() })
+}
+
+/// The LAZ chunk table, checked before `laz` sizes anything by it. `laz` finds the table by the
+/// offset at the start of the point data, or, when that offset is not past it, by the file's last
+/// 8 bytes; it reserves one entry per declared chunk, and its parallel decoder a buffer of the
+/// largest chunk's point count (`scripts/fuzz` found a chunk claiming 2^63 points: a capacity
+/// overflow panic; a large but finite claim would abort on allocation). So: the table must lie in
+/// the file, its entries must fit in it, and no chunk may hold more points than the header declares.
+fn check_chunk_table(bytes: &[u8], header_size: u64, vlrs: u64, point_offset: u64) -> Result<(), FormatError> {
+    use laz::laszip::{ChunkTable, LazVlr};
+    let len = bytes.len() as u64;
+    let bad = |what: String| FormatError::invalid(Problem::new(format!("{what} (corrupt LAZ)")));
+    let at = |offset: u64, n: usize| bytes.get(offset as usize..offset as usize + n);
+    // The laszip VLR (user "laszip encoded", record 22204) describes the chunking.
+    let mut vlr_at = header_size;
+    let mut laszip = None;
+    for _ in 0..vlrs {
+        let (Some(user), Some(record), Some(length)) = (at(vlr_at + 2, 16), at(vlr_at + 18, 2), at(vlr_at + 20, 2))
+        else {
+            break;
+        };
+        let length = u64::from(u16::from_le_bytes([length[0], length[1]]));
+        if user.starts_with(LazVlr::USER_ID.as_bytes())
+            && u16::from_le_bytes([record[0], record[1]]) == LazVlr::RECORD_ID
+        {
+            laszip = at(vlr_at + 54, length as usize);
+        }
+        vlr_at += 54 + length;
+    }
+    let vlr = laszip
+        .and_then(|data| LazVlr::from_buffer(data).ok())
+        .ok_or_else(|| bad("the compressed file has no readable laszip VLR".into()))?;
+    let offset_at = |o: u64| at(o, 8).map(|b| i64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    let mut table = offset_at(point_offset).unwrap_or(-1);
+    if table <= point_offset as i64 {
+        table = if len >= 8 { offset_at(len - 8).unwrap_or(-1) } else { -1 };
+    }
+    if table <= 0 || (table as u64).saturating_add(8) > len {
+        // No usable table: `laz` reads fixed-size chunks without one and refuses variable ones.
+        return Ok(());
+    }
+    let chunks = at(table as u64 + 4, 4).map_or(0, |b| u64::from(u32::from_le_bytes([b[0], b[1], b[2], b[3]])));
+    if chunks.saturating_mul(8) > len {
+        return Err(bad(format!("the chunk table declares {chunks} chunks, more than this {len}-byte file holds")));
+    }
+    let declared = declared_points(bytes);
+    let mut source = Cursor::new(bytes);
+    source.set_position(point_offset);
+    let entries = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| ChunkTable::read_from(source, &vlr)))
+        .map_err(|_| bad("the chunk table does not decode".into()))?;
+    let Ok(entries) = entries else {
+        return Ok(()); // `laz` reports an unreadable table itself, before allocating by it.
+    };
+    let largest = entries.as_ref().iter().map(|e| e.point_count).max().unwrap_or(0);
+    if vlr.uses_variable_size_chunks() && largest > declared {
+        return Err(bad(format!("a chunk declares {largest} points; the header declares {declared} in all")));
+    }
+    if largest > 1 << 32 {
+        return Err(bad(format!("a chunk of {largest} points")));
+    }
+    Ok(())
+}
+
+/// The point count the header declares (the 64-bit one of LAS 1.4 when it is larger).
+fn declared_points(bytes: &[u8]) -> u64 {
+    let legacy = bytes.get(107..111).map_or(0, |b| u64::from(u32::from_le_bytes([b[0], b[1], b[2], b[3]])));
+    let wide = match bytes.get(25) {
+        Some(minor) if *minor >= 4 => {
+            bytes.get(247..255).map_or(0, |b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])))
+        }
+        _ => 0,
+    };
+    legacy.max(wide)
 }
 
 /// Walks the lengths the file declares (header, VLRs, EVLRs, the LAZ chunk table) and refuses
@@ -90,16 +167,7 @@ fn check_layout(bytes: &[u8]) -> Result<(), FormatError> {
     }
     let compressed = bytes.get(104).is_some_and(|f| f & 0x80 != 0);
     if compressed {
-        let table = u64_at(point_offset).ok_or_else(|| bad("the LAZ chunk table offset is missing".into()))?;
-        if table != u64::MAX && table != 0 {
-            if table.saturating_add(8) > len {
-                return Err(bad(format!("the LAZ chunk table offset {table} is past the end of the file")));
-            }
-            let chunks = u32_at(table + 4).unwrap_or(0);
-            if chunks.saturating_mul(8) > len {
-                return Err(bad(format!("the LAZ chunk table declares {chunks} chunks")));
-            }
-        }
+        check_chunk_table(bytes, header_size, vlrs, point_offset)?;
     }
     Ok(())
 }

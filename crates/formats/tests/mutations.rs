@@ -92,6 +92,35 @@ fn ply_ascii_and_binary_mutants() {
     survive("binary.ply", &binary[..binary.len().min(100_000)], 300);
 }
 
+/// Crashers that `scripts/fuzz` found, kept as cases (hex of the fuzz input: the first byte picked
+/// the file name, as in `fuzz/fuzz_targets/cloud.rs`).
+#[test]
+fn fuzz_crashers_are_refused_with_an_error() {
+    // A pine.laz mutant whose chunk table claims a chunk of 2^63 points: `laz`'s parallel decoder
+    // panicked with a capacity overflow while the reader was being opened.
+    let laz_chunk_table = [
+        "024c415346000000003222bd161b2ce91117a36317dd3dd8700102080000000000000000000000000000000000000000",
+        "0000000000000000000000725d61732052207061636b6167650000000000000000000000000000000000000000e307e3",
+        "0041010000010000008014007b2001007b20010000000000000000000000000000000043002deb1ce2361a3f2d431ceb",
+        "e23e1a3f2d431cebe2361a3f020030ff21fdf3bfeaff3f3d0ad7f3bf07b07dc85bccae320000003ee8d9f33f020021fd",
+        "ff38f3bfc447a13d0ad7f33feaff3f3d0ad7f3bfc960fe0a99ef334007b07dc85baeccbfbbaa6c61737a697020656e63",
+        "6f6465640000bc5628006279206c61737a6970206f667453204c416f6f6c732028313930343034290000020000000100",
+        "00000000003d000000000000000000000000000000000000000000000000000000000002000000000000800000000000",
+        "000000000000000000000000000000000000000000000000800000000000000000000000000000000000000000000000",
+        "000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000",
+        "000000000000100000000000000000000000000000000000000000000000000000000000000000000000000000000000",
+        "00000000000000000000000000000000667453204c416f6f6c7320283139303430342900000200000003041100000000",
+        "00003d0000000000000000000000000000030000000000000000000000000000000e00",
+    ]
+    .concat();
+    let bytes: Vec<u8> = (0..laz_chunk_table.len() / 2)
+        .map(|i| u8::from_str_radix(&laz_chunk_table[2 * i..2 * i + 2], 16).expect("hex"))
+        .collect();
+    let outcome = std::panic::catch_unwind(|| read_cloud_file(&bytes[1..], "a.laz", &Limits::default()));
+    let error = outcome.expect("no panic").expect_err("refused").to_string();
+    assert!(error.contains("LAZ"), "{error}");
+}
+
 #[test]
 fn laz_mutants() {
     survive("pine.laz", &data("laz/pine.laz"), 150);
