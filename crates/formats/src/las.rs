@@ -82,6 +82,14 @@ fn check_chunk_table(bytes: &[u8], header_size: u64, vlrs: u64, point_offset: u6
     let vlr = laszip
         .and_then(|data| LazVlr::from_buffer(data).ok())
         .ok_or_else(|| bad("the compressed file has no readable laszip VLR".into()))?;
+    // The compressed items make up one point record exactly (`laz` divides and asserts by it).
+    let record = at(105, 2).map_or(0, |b| u64::from(u16::from_le_bytes([b[0], b[1]])));
+    if vlr.items_size() == 0 || vlr.items_size() != record {
+        return Err(bad(format!(
+            "the laszip VLR describes {}-byte points; the header's records are {record} bytes",
+            vlr.items_size()
+        )));
+    }
     let offset_at = |o: u64| at(o, 8).map(|b| i64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
     let mut table = offset_at(point_offset).unwrap_or(-1);
     if table <= point_offset as i64 {
