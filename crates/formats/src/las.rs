@@ -55,9 +55,10 @@ pub fn read_las(bytes: &[u8], limits: &Limits) -> Result<PointCloud, FormatError
 /// The LAZ chunk table, checked before `laz` sizes anything by it. `laz` finds the table by the
 /// offset at the start of the point data, or, when that offset is not past it, by the file's last
 /// 8 bytes; it reserves one entry per declared chunk, and its parallel decoder a buffer of the
-/// largest chunk's point count (`scripts/fuzz` found a chunk claiming 2^63 points: a capacity
-/// overflow panic; a large but finite claim would abort on allocation). So: the table must lie in
-/// the file, its entries must fit in it, and no chunk may hold more points than the header declares.
+/// largest chunk's point count and a buffer of the chunks' compressed sizes (`scripts/fuzz` found a
+/// chunk claiming 2^63 points, a capacity-overflow panic, and a 460-byte file whose chunks claimed
+/// gigabytes, which it zeroed until memory ran out). So: the table must lie in the file, its entries
+/// must fit in it, the chunks' bytes too, and no chunk may hold more points than the header declares.
 fn check_chunk_table(bytes: &[u8], header_size: u64, vlrs: u64, point_offset: u64) -> Result<(), FormatError> {
     use laz::laszip::{ChunkTable, LazVlr};
     let len = bytes.len() as u64;
@@ -111,6 +112,11 @@ fn check_chunk_table(bytes: &[u8], header_size: u64, vlrs: u64, point_offset: u6
     let Ok(entries) = entries else {
         return Ok(()); // `laz` reports an unreadable table itself, before allocating by it.
     };
+    // The parallel decoder reads a run of chunks into one buffer sized by their `byte_count`s.
+    let compressed = entries.as_ref().iter().fold(0u64, |sum, e| sum.saturating_add(e.byte_count));
+    if compressed > len {
+        return Err(bad(format!("the chunk table's chunks hold {compressed} bytes, more than this {len}-byte file")));
+    }
     let largest = entries.as_ref().iter().map(|e| e.point_count).max().unwrap_or(0);
     if vlr.uses_variable_size_chunks() && largest > declared {
         return Err(bad(format!("a chunk declares {largest} points; the header declares {declared} in all")));

@@ -96,7 +96,7 @@ fn ply_ascii_and_binary_mutants() {
 /// (the first byte picked the file name, as in `fuzz/fuzz_targets/cloud.rs`; both were `a.laz`).
 #[test]
 fn fuzz_crashers_are_refused_with_an_error() {
-    let crashers: [(&str, &[&str], &str); 3] = [
+    let crashers: [(&str, &[&str], &str); 4] = [
         (
             "a pine.laz mutant whose chunk table claims a chunk of 2^63 points: laz's parallel decoder \
              panicked with a capacity overflow while the reader was being opened",
@@ -154,6 +154,23 @@ fn fuzz_crashers_are_refused_with_an_error() {
                 "002a00000000000000616f20",
             ],
             "LAZ",
+        ),
+        (
+            "a 460-byte LAZ whose chunk table claims gigabytes of compressed chunks: laz's parallel \
+             decoder zeroed a buffer that size until memory ran out (libFuzzer: out-of-memory)",
+            &[
+                "024c415346000000003222bd161b2ce91117a36317dd3dd8700102040200000000000000000000040000000100000000",
+                "0000000000410000000000726c61732052207061636b6167650000000000000000000000000000000000000000e307e3",
+                "004101000001000000801400b900000000000000000000000000000000000000000000002d431cebe2391a3f2d437a4d",
+                "696e696d756d1cebe2361a3f020030ff21fdf3bfeabf3f3d0ad7f3bf07b05dc85baeccbfd6a3403ee8d9f33f020030ff",
+                "21fdf3bfc447a13d0ad7f33feaff3f3d0ad7f3bfc960fe0a99ef364007b07dc85baeccbfbbaa6c61737a697020656e63",
+                "6f6465640000bc5628006279206c61737a6970206f66204c4153746f6f6c7320283a3830383038290000020000000304",
+                "01001b8000000500000000ffffffffffffffffffffffffffffff01000600140002009c01000000000000002ca58fc664",
+                "c47799fedb244d7a8d8735cd9369de7f7a56a887a180b2e952310d18010c000000000000000000000000000000000000",
+                "0a00000000000000000000000000000000000000000000000000000000000000011100000000000000fd7f0022000009",
+                "7b002000200100007800000000000020000000000000000000616f20",
+            ],
+            "more than this 459-byte file",
         ),
     ];
     for (what, hex, expected) in crashers {
