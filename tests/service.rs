@@ -430,17 +430,17 @@ fn a_job_survives_a_sigkill_of_a_separate_worker() {
         let mut line = String::new();
         BufReader::new(child.stdout.take().expect("stdout")).read_line(&mut line).expect("started line");
         assert!(line.contains("worker started"), "{line}");
-        child
+        KillOnDrop(child)
     };
     let mut first = worker(&data);
     let (_, job) = upload(&server, &archive, None);
     let id = job["id"].as_str().expect("id").to_string();
     wait_for(&server, &id, Duration::from_secs(60), None, |j| j["state"] == "running");
-    first.kill().expect("kill");
-    first.wait().expect("wait");
+    first.0.kill().expect("kill");
+    first.0.wait().expect("wait");
     let mut second = worker(&data);
     assert_recovered(&server, &id);
-    let _ = Command::new("kill").args(["-TERM", &second.id().to_string()]).status();
-    assert!(second.wait().expect("wait").success(), "a worker exits cleanly on SIGTERM");
+    let _ = Command::new("kill").args(["-TERM", &second.0.id().to_string()]).status();
+    assert!(second.0.wait().expect("wait").success(), "a worker exits cleanly on SIGTERM");
     server.stop();
 }

@@ -301,16 +301,17 @@ fn an_open_viewer_follows_a_job_run_by_another_process() {
         }
         std::thread::sleep(Duration::from_millis(25));
     }
-    let mut worker = Command::new(BIN)
-        .args(["worker", "--data-dir"])
-        .arg(&data)
-        .env("RUST_LOG", "warn")
-        .stdout(std::process::Stdio::null())
-        .spawn()
-        .expect("worker");
+    let worker = KillOnDrop(
+        Command::new(BIN)
+            .args(["worker", "--data-dir"])
+            .arg(&data)
+            .env("RUST_LOG", "warn")
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .expect("worker"),
+    );
     assert!(dump.wait().expect("dump").success());
-    let _ = worker.kill();
-    let _ = worker.wait();
+    drop(worker);
     let text = std::fs::read_to_string(&out).expect("dump");
     let frames: Vec<&str> = text.split("=== frame ").skip(1).collect();
     let (first, later) = frames.split_first().expect("frames");

@@ -78,6 +78,16 @@ impl Drop for Server {
     }
 }
 
+/// A child process that is killed when dropped, so a failing test leaves no worker behind.
+pub struct KillOnDrop(pub Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 pub fn client() -> reqwest::blocking::Client {
     reqwest::blocking::Client::builder().timeout(Duration::from_secs(120)).build().expect("client")
 }
