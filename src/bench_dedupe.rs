@@ -4,8 +4,8 @@
 //! `scripts/bench-dedupe.py`, which times that on the PLY written by `--merged-out`).
 
 use anyhow::{Context, Result};
-use scanforge_geom::{GroundTruth, PointCloud};
-use scanforge_pipeline::stages::{dedupe, thin, to_world};
+use scanforge_geom::GroundTruth;
+use scanforge_pipeline::stages::{dedupe, merge, thin, to_world};
 use scanforge_pipeline::{NoProgress, StageReport};
 use std::path::Path;
 use std::time::Instant;
@@ -16,17 +16,13 @@ pub fn bench_dedupe(archive: &Path, repeat: usize, merged_out: Option<&Path>) ->
         .map_err(|e| anyhow::anyhow!("{}: {e}", archive.display()))?;
     let mut report = StageReport::new("bench");
     let world = to_world::run(&survey.stations, &NoProgress, &mut report)?;
-    let bounds =
-        world.iter().filter_map(PointCloud::bounds).reduce(|a, b| a.union(&b)).context("the survey has no points")?;
-    let thin_params = thin::Params::default().resolved(&bounds);
-    let thinned = thin::run(world, &thin_params, &NoProgress, &mut report)?;
-    let r = thin_params.voxel_size_m.unwrap_or(0.01);
-    let params = dedupe::Params { compare: false, ..dedupe::Params::default() }.resolved(r);
+    // The same derived parameters as a job's, without the comparison (it is not what is timed).
+    let resolved = scanforge_pipeline::PipelineConfig::default().resolved(&world);
+    let thinned = thin::run(world, &resolved.thin, &NoProgress, &mut report)?;
+    let params = dedupe::Params { compare: false, ..resolved.dedupe };
+    let r = params.radius_m.context("dedupe.radius_m was not resolved")?;
     let origins: Vec<_> = survey.stations.iter().map(|s| s.pose.translation()).collect();
-    let mut merged = PointCloud::default();
-    for c in &thinned {
-        merged.append(c);
-    }
+    let merged = merge::run(thinned.clone(), &mut report)?;
     if let Some(path) = merged_out {
         let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
         scanforge_formats::ply::write_cloud(&merged, &mut w)?;

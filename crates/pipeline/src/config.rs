@@ -1,5 +1,6 @@
 use crate::PipelineError;
 use crate::stages::{dedupe, thin};
+use scanforge_geom::{Aabb, PointCloud};
 use serde::{Deserialize, Serialize};
 
 /// A job's pipeline configuration: one section per stage. Unknown keys are errors.
@@ -17,6 +18,18 @@ impl PipelineConfig {
             serde_json::from_str(text).map_err(|e| PipelineError::InvalidConfig(e.to_string()))?;
         config.validate()?;
         Ok(config)
+    }
+
+    /// Every derived default fixed for the survey's world-frame clouds: the thinning voxel from
+    /// their extent, dedupe's `r` from that voxel.
+    pub fn resolved(&self, world: &[PointCloud]) -> PipelineConfig {
+        let bounds = world
+            .iter()
+            .filter_map(PointCloud::bounds)
+            .reduce(|a, b| a.union(&b))
+            .unwrap_or(Aabb { min: [0.0; 3], max: [0.0; 3] });
+        let voxel = self.thin.voxel_for(&bounds);
+        PipelineConfig { thin: self.thin.resolved(&bounds), dedupe: self.dedupe.resolved(voxel) }
     }
 
     pub fn validate(&self) -> Result<(), PipelineError> {

@@ -3,7 +3,7 @@
 
 use crate::stages::{dedupe, merge, thin, to_world};
 use crate::{InputSummary, Metrics, PipelineConfig, PipelineError, Progress, StageReport, eval};
-use scanforge_geom::{Aabb, PointCloud, Survey};
+use scanforge_geom::{PointCloud, Survey};
 use std::time::Instant;
 
 /// What a run produces.
@@ -40,14 +40,7 @@ pub fn run(survey: &Survey, config: &PipelineConfig, progress: &dyn Progress) ->
     let world = to_world::run(&survey.stations, progress, &mut s.0)?;
     finish(s, &mut stages);
 
-    let bounds = world
-        .iter()
-        .filter_map(PointCloud::bounds)
-        .reduce(|a, b| a.union(&b))
-        .unwrap_or(Aabb { min: [0.0; 3], max: [0.0; 3] });
-    let thin = config.thin.resolved(&bounds);
-    let dedupe = config.dedupe.resolved(thin.voxel_size_m.unwrap_or(bounds.diagonal() / 400.0));
-    let resolved = PipelineConfig { thin, dedupe };
+    let resolved = config.resolved(&world);
     let mut s = stage(1);
     let thinned = thin::run(world, &resolved.thin, progress, &mut s.0)?;
     finish(s, &mut stages);

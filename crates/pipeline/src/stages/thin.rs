@@ -41,10 +41,15 @@ impl Params {
         }
     }
 
+    /// The voxel size: the given one, else derived from `bounds`.
+    pub fn voxel_for(&self, bounds: &Aabb) -> f64 {
+        let derived = (bounds.diagonal() * DERIVED_FRACTION_OF_DIAGONAL).clamp(DERIVED_RANGE_M.0, DERIVED_RANGE_M.1);
+        self.voxel_size_m.unwrap_or(derived)
+    }
+
     /// The parameters with the voxel size fixed, derived from `bounds` when not given.
     pub fn resolved(&self, bounds: &Aabb) -> Params {
-        let derived = (bounds.diagonal() * DERIVED_FRACTION_OF_DIAGONAL).clamp(DERIVED_RANGE_M.0, DERIVED_RANGE_M.1);
-        Params { enabled: self.enabled, voxel_size_m: Some(self.voxel_size_m.unwrap_or(derived)) }
+        Params { enabled: self.enabled, voxel_size_m: Some(self.voxel_for(bounds)) }
     }
 }
 

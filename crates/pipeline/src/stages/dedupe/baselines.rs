@@ -14,9 +14,9 @@ pub const NEIGHBOURS: usize = 16;
 /// Keeps flat regions from emptying entirely: their keep probability is `c · FLOOR`.
 const FLOOR: f64 = 0.1;
 
-/// The indices kept by one-point-per-voxel sampling at the voxel edge that keeps closest to
-/// `target` points, and that edge. `hint` is a voxel edge to start the search from.
-pub fn uniform(points: &[Point3], target: usize, hint: f64) -> (Vec<usize>, f64) {
+/// The voxel edge at which one-point-per-voxel sampling (`first_per_voxel`) keeps closest to
+/// `target` points. `hint` is a voxel edge to start the search from.
+pub fn uniform_edge(points: &[Point3], target: usize, hint: f64) -> f64 {
     let occupied = |edge: f64| first_per_voxel(points, edge).len();
     // Larger voxels keep fewer points: bracket the target, then bisect the edge in log space.
     let (mut small, mut large) = (hint / 64.0, hint * 64.0);
@@ -31,8 +31,7 @@ pub fn uniform(points: &[Point3], target: usize, hint: f64) -> (Vec<usize>, f64)
             break;
         }
     }
-    let best = [small, large].into_iter().min_by_key(|e| occupied(*e).abs_diff(target)).unwrap_or(hint);
-    (first_per_voxel(points, best), best)
+    [small, large].into_iter().min_by_key(|e| occupied(*e).abs_diff(target)).unwrap_or(hint)
 }
 
 /// The first point of each voxel of edge `edge`.
@@ -78,7 +77,8 @@ mod tests {
     #[test]
     fn uniform_sampling_lands_near_the_target() {
         let points = grid(100, 0.001);
-        let (kept, edge) = uniform(&points, 2_500, 0.001);
+        let edge = uniform_edge(&points, 2_500, 0.001);
+        let kept = first_per_voxel(&points, edge);
         // 2 mm voxels on a 1 mm grid keep one point in four: 2 500.
         assert!(kept.len().abs_diff(2_500) <= 60, "{} kept at {edge}", kept.len());
     }

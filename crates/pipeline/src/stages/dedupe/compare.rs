@@ -66,7 +66,7 @@ pub fn compare(
         let points: Vec<Point3> = kept.iter().map(|&i| before[i]).collect();
         row(method.into(), &points, seconds)
     };
-    let (_, edge) = baselines::uniform(before, target, r);
+    let edge = baselines::uniform_edge(before, target, r);
     rows.push(baseline("uniform sampling", &|| baselines::first_per_voxel(before, edge)));
     progress.fraction(0.75);
     if progress.cancelled() {
