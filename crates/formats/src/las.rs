@@ -63,20 +63,17 @@ fn check_chunk_table(bytes: &[u8], header_size: u64, vlrs: u64, point_offset: u6
     use laz::laszip::{ChunkTable, LazVlr};
     let len = bytes.len() as u64;
     let bad = |what: String| FormatError::invalid(Problem::new(format!("{what} (corrupt LAZ)")));
-    let at = |offset: u64, n: usize| bytes.get(offset as usize..offset as usize + n);
     // The laszip VLR (user "laszip encoded", record 22204) describes the chunking.
     let mut vlr_at = header_size;
     let mut laszip = None;
     for _ in 0..vlrs {
-        let (Some(user), Some(record), Some(length)) = (at(vlr_at + 2, 16), at(vlr_at + 18, 2), at(vlr_at + 20, 2))
+        let (Some(user), Some(record), Some(length)) =
+            (slice(bytes, vlr_at + 2, 16), le(bytes, vlr_at + 18, 2), le(bytes, vlr_at + 20, 2))
         else {
             break;
         };
-        let length = u64::from(u16::from_le_bytes([length[0], length[1]]));
-        if user.starts_with(LazVlr::USER_ID.as_bytes())
-            && u16::from_le_bytes([record[0], record[1]]) == LazVlr::RECORD_ID
-        {
-            laszip = at(vlr_at + 54, length as usize);
+        if user.starts_with(LazVlr::USER_ID.as_bytes()) && record == u64::from(LazVlr::RECORD_ID) {
+            laszip = slice(bytes, vlr_at + 54, length as usize);
         }
         vlr_at += 54 + length;
     }
@@ -84,14 +81,14 @@ fn check_chunk_table(bytes: &[u8], header_size: u64, vlrs: u64, point_offset: u6
         .and_then(|data| LazVlr::from_buffer(data).ok())
         .ok_or_else(|| bad("the compressed file has no readable laszip VLR".into()))?;
     // The compressed items make up one point record exactly (`laz` divides and asserts by it).
-    let record = at(105, 2).map_or(0, |b| u64::from(u16::from_le_bytes([b[0], b[1]])));
+    let record = le(bytes, 105, 2).unwrap_or(0);
     if vlr.items_size() == 0 || vlr.items_size() != record {
         return Err(bad(format!(
             "the laszip VLR describes {}-byte points; the header's records are {record} bytes",
             vlr.items_size()
         )));
     }
-    let offset_at = |o: u64| at(o, 8).map(|b| i64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    let offset_at = |o: u64| le(bytes, o, 8).map(|v| v as i64);
     let mut table = offset_at(point_offset).unwrap_or(-1);
     if table <= point_offset as i64 {
         table = if len >= 8 { offset_at(len - 8).unwrap_or(-1) } else { -1 };
@@ -100,7 +97,7 @@ fn check_chunk_table(bytes: &[u8], header_size: u64, vlrs: u64, point_offset: u6
         // No usable table: `laz` reads fixed-size chunks without one and refuses variable ones.
         return Ok(());
     }
-    let chunks = at(table as u64 + 4, 4).map_or(0, |b| u64::from(u32::from_le_bytes([b[0], b[1], b[2], b[3]])));
+    let chunks = le(bytes, table as u64 + 4, 4).unwrap_or(0);
     if chunks.saturating_mul(8) > len {
         return Err(bad(format!("the chunk table declares {chunks} chunks, more than this {len}-byte file holds")));
     }
@@ -127,13 +124,24 @@ fn check_chunk_table(bytes: &[u8], header_size: u64, vlrs: u64, point_offset: u6
     Ok(())
 }
 
+/// `n` bytes at `at`, when the file has them.
+fn slice(bytes: &[u8], at: u64, n: usize) -> Option<&[u8]> {
+    let start = usize::try_from(at).ok()?;
+    bytes.get(start..start.checked_add(n)?)
+}
+
+/// The little-endian unsigned integer of `n` ≤ 8 bytes at `at`, when the file has them.
+fn le(bytes: &[u8], at: u64, n: usize) -> Option<u64> {
+    let mut buffer = [0u8; 8];
+    buffer[..n].copy_from_slice(slice(bytes, at, n)?);
+    Some(u64::from_le_bytes(buffer))
+}
+
 /// The point count the header declares (the 64-bit one of LAS 1.4 when it is larger).
 fn declared_points(bytes: &[u8]) -> u64 {
-    let legacy = bytes.get(107..111).map_or(0, |b| u64::from(u32::from_le_bytes([b[0], b[1], b[2], b[3]])));
+    let legacy = le(bytes, 107, 4).unwrap_or(0);
     let wide = match bytes.get(25) {
-        Some(minor) if *minor >= 4 => {
-            bytes.get(247..255).map_or(0, |b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])))
-        }
+        Some(minor) if *minor >= 4 => le(bytes, 247, 8).unwrap_or(0),
         _ => 0,
     };
     legacy.max(wide)
@@ -145,11 +153,9 @@ fn declared_points(bytes: &[u8]) -> u64 {
 fn check_layout(bytes: &[u8]) -> Result<(), FormatError> {
     let len = bytes.len() as u64;
     let bad = |what: String| FormatError::invalid(Problem::new(format!("{what} (truncated or corrupt LAS/LAZ)")));
-    let u16_at = |at: u64| bytes.get(at as usize..at as usize + 2).map(|b| u16::from_le_bytes([b[0], b[1]]) as u64);
-    let u32_at =
-        |at: u64| bytes.get(at as usize..at as usize + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as u64);
-    let u64_at =
-        |at: u64| bytes.get(at as usize..at as usize + 8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    let u16_at = |at: u64| le(bytes, at, 2);
+    let u32_at = |at: u64| le(bytes, at, 4);
+    let u64_at = |at: u64| le(bytes, at, 8);
     let (Some(header_size), Some(point_offset), Some(vlrs)) = (u16_at(94), u32_at(96), u32_at(100)) else {
         return Err(bad("the header is shorter than 227 bytes".into()));
     };
