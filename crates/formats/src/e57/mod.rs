@@ -30,15 +30,12 @@ pub fn read_e57(bytes: &[u8], limits: &Limits) -> Result<E57Scans, FormatError> 
 fn read_scans(bytes: &[u8], limits: &Limits) -> Result<E57Scans, FormatError> {
     use rayon::prelude::*;
     let reader = E57Reader::new(std::io::Cursor::new(bytes)).map_err(unreadable)?;
-    let clouds = reader.pointclouds();
-    if clouds.is_empty() {
-        return Err(FormatError::invalid(Problem::new("the E57 file has no data3D scans")));
-    }
+    let clouds = checked_scans(&reader, limits)?;
     let page_size = reader.header().page_size;
     let scans = clouds
         .par_iter()
         .enumerate()
-        .map(|(i, pc)| read_scan(&mut Pages::new(bytes, page_size)?, pc, i, limits))
+        .map(|(i, pc)| read_scan(&mut Pages::new(bytes, page_size)?, pc, i))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(assemble(scans, &reader.images(), &clouds))
 }
@@ -139,23 +136,31 @@ pub fn e57_summary<R: std::io::Read + std::io::Seek>(
     source: R,
     limits: &Limits,
 ) -> Result<Vec<(String, u64)>, FormatError> {
-    let reader =
-        E57Reader::new(source).map_err(|e| FormatError::invalid(Problem::new(format!("unreadable E57: {e}"))))?;
+    let reader = E57Reader::new(source).map_err(unreadable)?;
+    let clouds = checked_scans(&reader, limits)?;
+    Ok(clouds.iter().enumerate().map(|(i, pc)| (scan_name(pc, i), pc.records)).collect())
+}
+
+/// The file's `data3D` scans, refused when there are none or one declares more points than the
+/// limit (before anything is decoded).
+fn checked_scans<R: std::io::Read + std::io::Seek>(
+    reader: &E57Reader<R>,
+    limits: &Limits,
+) -> Result<Vec<e57::PointCloud>, FormatError> {
     let clouds = reader.pointclouds();
     if clouds.is_empty() {
         return Err(FormatError::invalid(Problem::new("the E57 file has no data3D scans")));
     }
-    clouds
-        .iter()
-        .enumerate()
-        .map(|(i, pc)| {
-            if pc.records > limits.max_points_per_cloud {
-                return Err(FormatError::TooLarge(Problem::new(format!(
-                    "data3D[{i}] declares {} points; the limit is {}",
-                    pc.records, limits.max_points_per_cloud
-                ))));
-            }
-            Ok((pc.name.clone().unwrap_or_else(|| format!("scan{i:03}")), pc.records))
-        })
-        .collect()
+    if let Some((i, pc)) = clouds.iter().enumerate().find(|(_, pc)| pc.records > limits.max_points_per_cloud) {
+        return Err(FormatError::TooLarge(Problem::new(format!(
+            "data3D[{i}] declares {} points; the limit is {}",
+            pc.records, limits.max_points_per_cloud
+        ))));
+    }
+    Ok(clouds)
+}
+
+/// A scan's station id: its name, else `scanNNN` by its place in the file.
+fn scan_name(pc: &e57::PointCloud, index: usize) -> String {
+    pc.name.clone().filter(|n| !n.trim().is_empty()).unwrap_or_else(|| format!("scan{index:03}"))
 }

@@ -10,24 +10,14 @@
 
 use super::columns::{Column, decode};
 use super::paged::{Pages, corrupt};
-use crate::{FormatError, Limits, Problem};
+use crate::{FormatError, Problem};
 use e57::{PointCloud as E57Cloud, RecordDataType, RecordName, RecordValue};
 use scanforge_geom::{PointCloud, Pose, Station};
 
-/// The station of scan `index` and the number of points it dropped as invalid.
-pub fn read_scan(
-    pages: &mut Pages,
-    pc: &E57Cloud,
-    index: usize,
-    limits: &Limits,
-) -> Result<(Station, usize), FormatError> {
-    if pc.records > limits.max_points_per_cloud {
-        return Err(FormatError::TooLarge(Problem::new(format!(
-            "data3D[{index}] declares {} points; the limit is {}",
-            pc.records, limits.max_points_per_cloud
-        ))));
-    }
-    let id = pc.name.clone().filter(|n| !n.trim().is_empty()).unwrap_or_else(|| format!("scan{index:03}"));
+/// The station of scan `index` (its declared count already checked against the limits) and the
+/// number of points it dropped as invalid.
+pub fn read_scan(pages: &mut Pages, pc: &E57Cloud, index: usize) -> Result<(Station, usize), FormatError> {
+    let id = super::scan_name(pc, index);
     let pose = match &pc.transform {
         None => Pose::identity(),
         Some(t) => Pose::from_translation_wxyz(
