@@ -48,8 +48,8 @@ impl<'a> Pages<'a> {
 
     /// The payload of page `index`, its checksum checked the first time it is read.
     fn page(&mut self, index: usize) -> Result<&'a [u8], FormatError> {
-        let start = index * self.page_size;
-        let Some(page) = self.bytes.get(start..start + self.page_size) else {
+        let start = index.saturating_mul(self.page_size);
+        let Some(page) = self.bytes.get(start..start.saturating_add(self.page_size)) else {
             return Err(corrupt(format!("the file ends before page {index}")));
         };
         let (payload, stored) = page.split_at(self.payload());
