@@ -6,29 +6,71 @@ use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 use serde::Serialize;
 
-/// Distance from each query point to its nearest reference point (kiddo k-d tree, rayon).
-/// An empty reference gives infinite distances.
-pub fn distances_to_points(query: &[Point3], reference: &[Point3]) -> Vec<f64> {
-    if reference.is_empty() {
-        return vec![f64::INFINITY; query.len()];
-    }
-    let Ok(tree) = ImmutableKdTree::<f64, 3>::new_from_slice(reference) else {
-        return vec![f64::INFINITY; query.len()];
-    };
-    query.par_iter().map(|p| tree.query(p).nearest_one::<SquaredEuclidean<f64>>().execute().distance.sqrt()).collect()
+/// Reference points indexed once (kiddo k-d tree) for nearest-point distances from any number of
+/// query sets. An empty reference gives infinite distances.
+pub struct NearestPoints {
+    tree: Option<ImmutableKdTree<f64, 3>>,
 }
 
-/// Distance from each query point to the nearest point of the mesh's surface (parry's BVH).
-/// A mesh without faces falls back to its vertices.
+impl NearestPoints {
+    pub fn new(reference: &[Point3]) -> Self {
+        let tree = if reference.is_empty() { None } else { ImmutableKdTree::new_from_slice(reference).ok() };
+        NearestPoints { tree }
+    }
+
+    /// Distance from each query point to its nearest reference point (rayon).
+    pub fn distances(&self, query: &[Point3]) -> Vec<f64> {
+        let Some(tree) = &self.tree else {
+            return vec![f64::INFINITY; query.len()];
+        };
+        query
+            .par_iter()
+            .map(|p| tree.query(p).nearest_one::<SquaredEuclidean<f64>>().execute().distance.sqrt())
+            .collect()
+    }
+}
+
+/// A mesh's surface indexed once (parry's BVH) for point-to-surface distances. A mesh without
+/// faces falls back to its vertices.
+pub enum NearestSurface {
+    Triangles(Box<parry3d_f64::shape::TriMesh>),
+    Vertices(NearestPoints),
+}
+
+impl NearestSurface {
+    pub fn new(mesh: &Mesh) -> Self {
+        use parry3d_f64::math::Point;
+        let vertices = mesh.vertices.iter().map(|v| Point::new(v[0], v[1], v[2])).collect();
+        match parry3d_f64::shape::TriMesh::new(vertices, mesh.faces.clone()) {
+            Ok(trimesh) => NearestSurface::Triangles(Box::new(trimesh)),
+            Err(_) => NearestSurface::Vertices(NearestPoints::new(&mesh.vertices)),
+        }
+    }
+
+    /// Distance from each query point to the nearest point of the surface (rayon).
+    pub fn distances(&self, query: &[Point3]) -> Vec<f64> {
+        use parry3d_f64::math::Point;
+        use parry3d_f64::query::PointQuery;
+        match self {
+            NearestSurface::Triangles(trimesh) => query
+                .par_iter()
+                .map(|p| trimesh.distance_to_local_point(&Point::new(p[0], p[1], p[2]), false))
+                .collect(),
+            NearestSurface::Vertices(points) => points.distances(query),
+        }
+    }
+}
+
+/// Distance from each query point to its nearest reference point (see `NearestPoints` to index
+/// a reference once for several queries).
+pub fn distances_to_points(query: &[Point3], reference: &[Point3]) -> Vec<f64> {
+    NearestPoints::new(reference).distances(query)
+}
+
+/// Distance from each query point to the nearest point of the mesh's surface (see
+/// `NearestSurface` to index a mesh once for several queries).
 pub fn distances_to_mesh(query: &[Point3], mesh: &Mesh) -> Vec<f64> {
-    use parry3d_f64::math::Point;
-    use parry3d_f64::query::PointQuery;
-    use parry3d_f64::shape::TriMesh;
-    let vertices = mesh.vertices.iter().map(|v| Point::new(v[0], v[1], v[2])).collect();
-    let Ok(trimesh) = TriMesh::new(vertices, mesh.faces.clone()) else {
-        return distances_to_points(query, &mesh.vertices);
-    };
-    query.par_iter().map(|p| trimesh.distance_to_local_point(&Point::new(p[0], p[1], p[2]), false)).collect()
+    NearestSurface::new(mesh).distances(query)
 }
 
 /// Order statistics of a set of distances, in metres.

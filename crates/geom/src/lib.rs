@@ -12,7 +12,9 @@ mod survey;
 
 pub use aabb::Aabb;
 pub use cloud::PointCloud;
-pub use distance::{DistanceSummary, Histogram, distances_to_mesh, distances_to_points, fraction_within};
+pub use distance::{
+    DistanceSummary, Histogram, NearestPoints, NearestSurface, distances_to_mesh, distances_to_points, fraction_within,
+};
 pub use local_shape::surface_variation;
 pub use mesh::Mesh;
 pub use pose::{Pose, PoseError};

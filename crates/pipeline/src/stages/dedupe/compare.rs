@@ -33,6 +33,7 @@ pub fn compare(
     let r = params.radius_m.unwrap_or_default();
     let before = &merged.cloud.positions;
     let reference = cost::Reference::new(truth);
+    let before_index = scanforge_geom::NearestPoints::new(before);
     let tau = 2.0 * r;
     let row = |method: String, after: &[Point3], seconds: f64| ComparisonRow {
         method,
@@ -41,7 +42,7 @@ pub fn compare(
         removed: before.len() - after.len(),
         removal_rate: (before.len() - after.len()) as f64 / before.len().max(1) as f64,
         seconds,
-        cost: cost::cost(before, after, reference.as_ref(), tau),
+        cost: cost::cost(before, &before_index, after, reference.as_ref(), tau),
     };
     let mut rows = vec![row(format!("gaussian barycentres, {}", params.overlap.label()), &fused.positions, seconds)];
     let other = match params.overlap {

@@ -3,7 +3,7 @@
 //! the archive has a reference, the accuracy of what is left and the completeness of the surface
 //! it still covers.
 
-use scanforge_geom::{GroundTruth, Point3, distances_to_mesh, distances_to_points, fraction_within};
+use scanforge_geom::{GroundTruth, NearestPoints, NearestSurface, Point3, fraction_within};
 use serde::Serialize;
 
 /// Reference-surface samples for completeness (area-uniform on a mesh).
@@ -25,42 +25,54 @@ pub struct Cost {
     pub completeness_tau_m: Option<f64>,
 }
 
-/// The reference a survey's ground truth offers, sampled once for every method compared.
-pub struct Reference<'t> {
-    truth: &'t GroundTruth,
+/// The reference a survey's ground truth offers, sampled and indexed once for every method
+/// compared.
+pub struct Reference {
+    /// What accuracy is measured against: the mesh's surface, else the reference points.
+    surface: NearestSurface,
+    /// Where completeness is measured: area-uniform samples of the mesh, else the reference points.
     samples: Vec<Point3>,
 }
 
-impl<'t> Reference<'t> {
-    pub fn new(truth: &'t GroundTruth) -> Option<Self> {
-        let samples = match (&truth.mesh, &truth.points) {
-            (Some(mesh), _) if !mesh.faces.is_empty() => mesh.surface_samples(COMPLETENESS_SAMPLES, 57),
-            (_, Some(points)) if !points.is_empty() => points.clone(),
-            (Some(mesh), _) if !mesh.vertices.is_empty() => mesh.vertices.clone(),
-            _ => return None,
-        };
-        Some(Reference { truth, samples })
-    }
-
-    fn distances(&self, points: &[Point3]) -> Vec<f64> {
-        match (&self.truth.mesh, &self.truth.points) {
-            (Some(mesh), _) if !mesh.faces.is_empty() => distances_to_mesh(points, mesh),
-            _ => distances_to_points(points, &self.samples),
+impl Reference {
+    pub fn new(truth: &GroundTruth) -> Option<Self> {
+        match (&truth.mesh, &truth.points) {
+            (Some(mesh), _) if !mesh.faces.is_empty() => Some(Reference {
+                surface: NearestSurface::new(mesh),
+                samples: mesh.surface_samples(COMPLETENESS_SAMPLES, 57),
+            }),
+            (_, Some(points)) if !points.is_empty() => Some(Reference {
+                surface: NearestSurface::Vertices(NearestPoints::new(points)),
+                samples: points.clone(),
+            }),
+            (Some(mesh), _) if !mesh.vertices.is_empty() => Some(Reference {
+                surface: NearestSurface::Vertices(NearestPoints::new(&mesh.vertices)),
+                samples: mesh.vertices.clone(),
+            }),
+            _ => None,
         }
     }
 }
 
-pub fn cost(before: &[Point3], after: &[Point3], reference: Option<&Reference>, tau: f64) -> Cost {
-    let forward = distances_to_points(after, before);
-    let backward = distances_to_points(before, after);
+/// The cost of going from `before` (indexed once in `before_index`) to `after`.
+pub fn cost(
+    before: &[Point3],
+    before_index: &NearestPoints,
+    after: &[Point3],
+    reference: Option<&Reference>,
+    tau: f64,
+) -> Cost {
+    let after_index = NearestPoints::new(after);
+    let forward = before_index.distances(after);
+    let backward = after_index.distances(before);
     let mean = |d: &[f64]| if d.is_empty() { 0.0 } else { d.iter().sum::<f64>() / d.len() as f64 };
     let max = |d: &[f64]| d.iter().copied().fold(0.0, f64::max);
     let (accuracy_median_m, completeness) = match reference {
         Some(r) if !after.is_empty() => {
-            let mut d = r.distances(after);
+            let mut d = r.surface.distances(after);
             let middle = d.len() / 2;
             let median = *d.select_nth_unstable_by(middle, f64::total_cmp).1;
-            (Some(median), Some(fraction_within(&distances_to_points(&r.samples, after), tau)))
+            (Some(median), Some(fraction_within(&after_index.distances(&r.samples), tau)))
         }
         _ => (None, None),
     };
