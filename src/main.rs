@@ -2,6 +2,7 @@
 //! (`inspect`, `sample`). Thin: each subcommand calls into the workspace's crates.
 
 mod bench_dedupe;
+mod bench_upsample;
 mod progress_bar;
 
 use anyhow::{Context, Result};
@@ -141,6 +142,16 @@ enum Command {
         #[arg(long, default_value_t = 10.0)]
         tau_mm: f64,
     },
+    /// A KITTI frame directory (`velodyne.bin`, `image_2.png`, `calib.txt`) as a scan archive;
+    /// with `--keep-every K > 1` only every K-th laser ring is the input and the others are the
+    /// held-out ground truth the upsampling is scored against (Wang et al. §4).
+    Kitti {
+        frame: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 4)]
+        keep_every: u16,
+    },
     /// Write the built-in sample archive (a furnished room scanned from two stations).
     Sample {
         #[arg(long)]
@@ -216,6 +227,16 @@ enum BenchWhat {
         repeat: usize,
         #[arg(long)]
         merged_out: Option<PathBuf>,
+    },
+    /// Upsampling (Wang et al.) on every image of an archive, `--repeat` times per method:
+    /// median seconds, dense points and, with held-out points, the Table 1 columns.
+    Upsample {
+        archive: PathBuf,
+        #[arg(long, default_value_t = 7)]
+        repeat: usize,
+        /// A JSON `upsample` section to run with (e.g. '{"visibility_k": 2}').
+        #[arg(long)]
+        params: Option<String>,
     },
     /// Cast `--rays` rays from the centre of a simulated scene on all cores; writes the scene
     /// mesh (`--mesh-out`) and the rays (`--rays-out`, float32 ox oy oz dx dy dz) for a peer.
@@ -328,6 +349,16 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench { what: BenchWhat::Read { files, repeat } } => bench_read(&files, repeat),
         Command::Bench { what: BenchWhat::Dedupe { archive, repeat, merged_out } } => {
             bench_dedupe::bench_dedupe(&archive, repeat, merged_out.as_deref())
+        }
+        Command::Bench { what: BenchWhat::Upsample { archive, repeat, params } } => {
+            bench_upsample::bench_upsample(&archive, repeat, params.as_deref())
+        }
+        Command::Kitti { frame, out, keep_every } => {
+            let bytes = scanforge_formats::kitti_archive(&frame, keep_every)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", frame.display()))?;
+            std::fs::write(&out, bytes).with_context(|| format!("writing {}", out.display()))?;
+            println!("{}", out.display());
+            Ok(())
         }
         Command::Bench { what: BenchWhat::Raycast { scene, rays, repeat, mesh_out, rays_out } } => {
             bench_raycast(scene, rays, repeat, mesh_out.as_deref(), rays_out.as_deref())

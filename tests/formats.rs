@@ -53,50 +53,16 @@ fn inspect_reports_the_real_files_exact_counts_and_image_kinds() {
     }
 }
 
-/// The KITTI frame as an archive: the Velodyne scan and the left colour camera, its pose from
-/// `calib.txt` (`T(K⁻¹·P2[:,3]) · R0_rect · Tr_velo_to_cam`, inverted: camera → sensor).
+/// The KITTI frame as an archive, every ring kept, by the CLI (`scanforge kitti`): the Velodyne
+/// scan and the left colour camera, its pose from `calib.txt`.
 fn kitti_archive(out: &Path) {
-    let calib = std::fs::read_to_string(data_dir().join("kitti/000000/calib.txt")).expect("calib");
-    let row = |key: &str| -> Vec<f64> {
-        calib
-            .lines()
-            .find_map(|l| l.strip_prefix(&format!("{key}:")))
-            .expect(key)
-            .split_whitespace()
-            .map(|v| v.parse().expect("number"))
-            .collect()
-    };
-    let (p2, r0, tr) = (row("P2"), row("R0_rect"), row("Tr_velo_to_cam"));
-    let k = nalgebra::Matrix3::new(p2[0], p2[1], p2[2], p2[4], p2[5], p2[6], p2[8], p2[9], p2[10]);
-    let t = k.try_inverse().expect("K invertible") * nalgebra::Vector3::new(p2[3], p2[7], p2[11]);
-    let mut r0_4 = nalgebra::Matrix4::identity();
-    r0_4.fixed_view_mut::<3, 3>(0, 0).copy_from(&nalgebra::Matrix3::from_row_slice(&r0));
-    let mut tr_4 = nalgebra::Matrix4::identity();
-    tr_4.fixed_view_mut::<3, 4>(0, 0).copy_from(&nalgebra::Matrix3x4::from_row_slice(&tr));
-    let cam_from_velo = nalgebra::Matrix4::new_translation(&t) * r0_4 * tr_4;
-    let velo_from_cam = cam_from_velo.try_inverse().expect("invertible");
-    // R0_rect is not exactly orthonormal in the file: re-orthonormalise the rotation.
-    let rot = nalgebra::Rotation3::from_matrix(&velo_from_cam.fixed_view::<3, 3>(0, 0).into_owned());
-    let mut m = rot.to_homogeneous();
-    m.fixed_view_mut::<3, 1>(0, 3).copy_from(&velo_from_cam.fixed_view::<3, 1>(0, 3));
-    let matrix: Vec<Vec<f64>> = (0..4).map(|r| (0..4).map(|c| m[(r, c)]).collect()).collect();
-    let manifest = serde_json::json!({
-        "version": 1, "name": "KITTI 000000", "units": "m",
-        "stations": [{ "id": "velodyne", "cloud": "scans/000000.bin", "images": [{
-            "file": "cam/image_2.png",
-            "camera": { "model": "pinhole", "fx": k[(0, 0)], "fy": k[(1, 1)], "cx": k[(0, 2)], "cy": k[(1, 2)], "width": 1224, "height": 370 },
-            "pose": { "matrix": matrix } }] }],
-    });
-    let cloud = std::fs::read(data_dir().join("kitti/000000/velodyne.bin")).expect("velodyne");
-    let image = std::fs::read(data_dir().join("kitti/000000/image_2.png")).expect("image");
-    zip_of(
-        out,
-        &[
-            ("manifest.json", manifest.to_string().as_bytes()),
-            ("scans/000000.bin", &cloud),
-            ("cam/image_2.png", &image),
-        ],
-    );
+    let status = Command::new(BIN)
+        .args(["kitti", "--keep-every", "1", "--out"])
+        .arg(out)
+        .arg(data_dir().join("kitti/000000"))
+        .status()
+        .expect("runs");
+    assert!(status.success());
 }
 
 #[test]
@@ -106,7 +72,7 @@ fn archives_of_kitti_and_the_bunny_report_their_counts_and_poses() {
     kitti_archive(&kitti);
     let info = inspect(&kitti);
     assert_eq!(info["points"], 115_384);
-    assert_eq!(info["stations"][0]["attributes"], serde_json::json!(["x", "y", "z", "intensity"]));
+    assert_eq!(info["stations"][0]["attributes"], serde_json::json!(["x", "y", "z", "intensity", "ring"]));
     assert_eq!(info["stations"][0]["images"][0]["camera"], "pinhole");
 
     // The posed bunny E57 lands on the reference surface.

@@ -167,6 +167,18 @@ function comparisonTable(rows) {
       el("td", {}, mm(r.chamfer_m)), el("td", {}, mm(r.hausdorff_m)), el("td", {}, mm(r.accuracy_median_m)), el("td", {}, pct(r.completeness))))));
 }
 
+/// Each upsampling method's distances to the real points held out of its input: mean m, σ, and
+/// the shares farther than 0.2, 0.4, 0.6 and 0.8 m (the columns of Wang et al.'s Table 1).
+function heldOutTable(rows) {
+  const m = (v) => (v === undefined ? "—" : `${v.toFixed(3)} m`);
+  const share = (v) => (v === undefined ? "—" : `${(v * 100).toFixed(2)} %`);
+  return el("table", { class: "held-out" },
+    el("thead", {}, el("tr", {}, ...["Method", "Points", "m", "σ", "> 0.2 m", "> 0.4 m", "> 0.6 m", "> 0.8 m"].map((h) => el("th", {}, h)))),
+    el("tbody", {}, ...rows.map((r) => el("tr", {},
+      el("td", {}, r.method), el("td", {}, (r.points ?? 0).toLocaleString()), el("td", {}, m(r.mean_m)), el("td", {}, m(r.sigma_m)),
+      ...(r.beyond || [undefined, undefined, undefined, undefined]).map((b) => el("td", {}, share(b)))))));
+}
+
 /// Plots that stages add to their reports: a removal comparison and a nearest-neighbour confidence
 /// histogram, each under the stage's name.
 function stagePlots(stages) {
@@ -179,6 +191,9 @@ function stagePlots(stages) {
     }
     if (s.confidence_histogram) {
       out.push(el("h3", {}, `Confidence (${s.name})`), histogramChart(s.confidence_histogram, "distance to the nearest real measurement"));
+    }
+    if (Array.isArray(s.held_out) && s.held_out.length) {
+      out.push(el("h3", {}, `Against the held-out points (${s.name}, Wang et al. Table 1)`), heldOutTable(s.held_out));
     }
   }
   return out;

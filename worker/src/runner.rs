@@ -1,5 +1,5 @@
-//! One job from input file to artifacts: load the archive, run the pipeline, write `fused.ply`
-//! and `metrics.json`. Blocking; the pool runs it on a blocking thread, the CLI directly.
+//! One job from input file to artifacts: load the archive, run the pipeline, write `fused.ply`,
+//! `fused.laz`, `removed.ply` and `dense.ply` (when those stages produced points) and `metrics.json`. Blocking; the pool runs it on a blocking thread, the CLI directly.
 
 use scanforge_formats::{FormatError, Limits, LoadMode, load_survey, ply};
 use scanforge_pipeline::{Metrics, PipelineConfig, PipelineError, Progress, StageReport};
@@ -62,7 +62,7 @@ pub fn run_archive(
 
     progress.stage(LOAD, 0, total);
     let started = Instant::now();
-    let (survey, report) = load_survey(input, limits, LoadMode::Full)?;
+    let (survey, report) = load_survey(input, limits, LoadMode::WithImages)?;
     if progress.cancelled() {
         return Err(JobError::Cancelled);
     }
@@ -79,6 +79,9 @@ pub fn run_archive(
     write_laz(out_dir, "fused.laz", &output.fused)?;
     if !output.removed.is_empty() {
         write_file(out_dir, "removed.ply", |w| ply::write_cloud(&output.removed, w))?;
+    }
+    if !output.dense.is_empty() {
+        write_file(out_dir, "dense.ply", |w| ply::write_cloud(&output.dense, w))?;
     }
     let metrics = &mut output.metrics;
     metrics.stages.insert(0, load);

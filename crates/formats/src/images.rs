@@ -2,14 +2,7 @@
 //! 8-bit RGB. Uploads are checked cheaply (the header's size, against the camera's declared size).
 
 use crate::{FormatError, Problem};
-
-/// An 8-bit RGB picture, row-major.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RgbImage {
-    pub width: u32,
-    pub height: u32,
-    pub pixels: Vec<[u8; 3]>,
-}
+pub use scanforge_geom::RgbImage;
 
 /// Pixels above which an image is refused (a 2 GiB decode).
 const MAX_PIXELS: u64 = 700_000_000;

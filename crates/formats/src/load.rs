@@ -12,8 +12,10 @@ pub enum LoadMode {
     /// Manifest, file existence and cloud headers only: what an upload is checked against
     /// before it is queued (cheap, seconds for gigabytes).
     Validate,
-    /// Everything, decoded.
+    /// Every cloud and the ground truth, decoded; images are checked but not decoded.
     Full,
+    /// `Full`, and every station image's pixels too (what image-guided stages need).
+    WithImages,
 }
 
 /// What loading noticed without failing.
@@ -61,8 +63,20 @@ pub fn load_survey(path: &Path, limits: &Limits, mode: LoadMode) -> Result<(Surv
                 problems.extend(p.in_file(&image.file).problems());
             }
             let camera_pose = resolve_pose(image.pose.as_ref(), scale, &format!("{image_at}.pose"), &mut problems);
+            let pixels = match mode {
+                LoadMode::WithImages if archive.contains(&image.file) => {
+                    match archive.read(&image.file).and_then(|bytes| crate::images::decode_rgb(&bytes)) {
+                        Ok(rgb) => Some(std::sync::Arc::new(rgb)),
+                        Err(e) => {
+                            problems.extend(e.in_file(&image.file).problems());
+                            None
+                        }
+                    }
+                }
+                _ => None,
+            };
             if let Ok(camera) = image.camera.to_camera() {
-                images.push(StationImage { file: image.file.clone(), camera, pose: camera_pose });
+                images.push(StationImage { file: image.file.clone(), camera, pose: camera_pose, pixels });
             }
         }
         if !archive.contains(&entry.cloud) {
@@ -83,7 +97,7 @@ pub fn load_survey(path: &Path, limits: &Limits, mode: LoadMode) -> Result<(Surv
                     continue;
                 }
             },
-            LoadMode::Full => match read_station_cloud(&archive, &entry.cloud, limits, scale) {
+            LoadMode::Full | LoadMode::WithImages => match read_station_cloud(&archive, &entry.cloud, limits, scale) {
                 Ok((cloud, dropped)) => {
                     report.declared_points.push((entry.id.clone(), (cloud.len() + dropped) as u64));
                     if dropped > 0 {
@@ -120,7 +134,7 @@ pub fn load_survey(path: &Path, limits: &Limits, mode: LoadMode) -> Result<(Surv
                 }
                 let loaded = match mode {
                     LoadMode::Validate => check_cloud_header(&archive, file, limits).map(|_| None),
-                    LoadMode::Full => read_reference(&archive, file, limits, scale).map(Some),
+                    LoadMode::Full | LoadMode::WithImages => read_reference(&archive, file, limits, scale).map(Some),
                 };
                 match loaded {
                     Ok(Some(mesh)) if key == "mesh" => out.mesh = Some(mesh),
@@ -301,7 +315,7 @@ fn load_bare_e57(path: &Path, limits: &Limits, mode: LoadMode) -> Result<(Survey
             report.declared_points = crate::e57::e57_summary(open()?, limits)?;
             Ok((Survey::default(), report))
         }
-        LoadMode::Full => {
+        LoadMode::Full | LoadMode::WithImages => {
             let size =
                 std::fs::metadata(path).map_err(|e| FormatError::io(format!("reading {}", path.display()), e))?.len();
             if size > limits.max_total_bytes {

@@ -1,33 +1,6 @@
-use crate::{Mesh, Point3, PointCloud, Pose};
+use crate::{Camera, Mesh, Point3, PointCloud, Pose, RgbImage};
+use std::sync::Arc;
 use std::collections::BTreeMap;
-
-/// A camera's projection model (see `shared/design/scan-archive.md`).
-#[derive(Debug, Clone, PartialEq)]
-pub enum Camera {
-    /// A full panorama: row from inclination, column from azimuth (upsampling paper, Eq. 1–2).
-    Equirectangular,
-    /// OpenCV pinhole, with optional `[k1, k2, p1, p2, k3]` distortion.
-    Pinhole { fx: f64, fy: f64, cx: f64, cy: f64, width: u32, height: u32, distortion: [f64; 5] },
-    /// E57 spherical image: rows and columns at fixed angular steps (radians per pixel).
-    Spherical { width: u32, height: u32, pixel_width: f64, pixel_height: f64 },
-    /// E57 cylindrical image.
-    Cylindrical { width: u32, height: u32, radius: f64, principal_y: f64, pixel_width: f64, pixel_height: f64 },
-    /// A photo for reference only: no projection is known.
-    VisualReference { width: u32, height: u32 },
-}
-
-impl Camera {
-    /// The model's name, as `inspect` reports it.
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Camera::Equirectangular => "equirectangular",
-            Camera::Pinhole { .. } => "pinhole",
-            Camera::Spherical { .. } => "spherical",
-            Camera::Cylindrical { .. } => "cylindrical",
-            Camera::VisualReference { .. } => "visual",
-        }
-    }
-}
 
 /// A photo taken at a station; its pose maps the camera frame into the station's sensor frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -36,6 +9,8 @@ pub struct StationImage {
     pub file: String,
     pub camera: Camera,
     pub pose: Pose,
+    /// The decoded picture, when the loader was asked for pixels (`LoadMode::WithImages`).
+    pub pixels: Option<Arc<RgbImage>>,
 }
 
 /// One scan position: a cloud in the sensor frame and the pose into the world.

@@ -1,5 +1,5 @@
 use crate::PipelineError;
-use crate::stages::{dedupe, thin};
+use crate::stages::{dedupe, thin, upsample};
 use scanforge_geom::{Aabb, PointCloud};
 use serde::{Deserialize, Serialize};
 
@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 pub struct PipelineConfig {
     pub thin: thin::Params,
     pub dedupe: dedupe::Params,
+    pub upsample: upsample::Params,
 }
 
 impl PipelineConfig {
@@ -29,12 +30,17 @@ impl PipelineConfig {
             .reduce(|a, b| a.union(&b))
             .unwrap_or(Aabb { min: [0.0; 3], max: [0.0; 3] });
         let voxel = self.thin.voxel_for(&bounds);
-        PipelineConfig { thin: self.thin.resolved(&bounds), dedupe: self.dedupe.resolved(voxel) }
+        PipelineConfig {
+            thin: self.thin.resolved(&bounds),
+            dedupe: self.dedupe.resolved(voxel),
+            upsample: self.upsample.clone(),
+        }
     }
 
     pub fn validate(&self) -> Result<(), PipelineError> {
         self.thin.validate()?;
-        self.dedupe.validate()
+        self.dedupe.validate()?;
+        self.upsample.validate()
     }
 }
 

@@ -1,7 +1,8 @@
 //! The order of the stages (Li et al. §2, with the reordering of `shared/design/papers.md` A1):
-//! to world → thin → overlap redundancy elimination → merge, then the accuracy against ground truth.
+//! to world → thin → overlap redundancy elimination → merge, then upsampling with the station
+//! photos (Wang et al.) and the accuracy against ground truth.
 
-use crate::stages::{dedupe, merge, thin, to_world};
+use crate::stages::{dedupe, merge, thin, to_world, upsample};
 use crate::{InputSummary, Metrics, PipelineConfig, PipelineError, Progress, StageReport, eval};
 use scanforge_geom::{PointCloud, Survey};
 use std::time::Instant;
@@ -12,11 +13,13 @@ pub struct Output {
     pub fused: PointCloud,
     /// The points overlap redundancy elimination replaced or dropped (empty when it is off).
     pub removed: PointCloud,
+    /// The upsampled cloud, with each point's confidence (empty without usable images).
+    pub dense: PointCloud,
     pub metrics: Metrics,
 }
 
 /// The stage names in running order (for progress and the stage registry).
-pub const STAGES: &[&str] = &[to_world::NAME, thin::NAME, dedupe::NAME, merge::NAME, "evaluate"];
+pub const STAGES: &[&str] = &[to_world::NAME, thin::NAME, dedupe::NAME, merge::NAME, upsample::NAME, "evaluate"];
 
 /// Runs the whole pipeline on a survey.
 pub fn run(survey: &Survey, config: &PipelineConfig, progress: &dyn Progress) -> Result<Output, PipelineError> {
@@ -55,6 +58,10 @@ pub fn run(survey: &Survey, config: &PipelineConfig, progress: &dyn Progress) ->
     finish(s, &mut stages);
 
     let mut s = stage(4);
+    let upsampled = upsample::run(survey, &resolved.upsample, progress, &mut s.0)?;
+    finish(s, &mut stages);
+
+    let mut s = stage(5);
     s.0.points_in = fused.len();
     s.0.points_out = fused.len();
     let ground_truth = eval::accuracy(&fused.positions, &survey.stations, &survey.ground_truth);
@@ -68,7 +75,7 @@ pub fn run(survey: &Survey, config: &PipelineConfig, progress: &dyn Progress) ->
         config: resolved,
         warnings: Vec::new(),
     };
-    Ok(Output { fused, removed: deduped.removed, metrics })
+    Ok(Output { fused, removed: deduped.removed, dense: upsampled.dense, metrics })
 }
 
 #[cfg(test)]
@@ -111,6 +118,7 @@ mod tests {
         let config = PipelineConfig {
             thin: thin::Params { voxel_size_m: Some(0.01), ..Default::default() },
             dedupe: dedupe::Params { enabled: false, ..Default::default() },
+            ..Default::default()
         };
         let out = run(&survey, &config, &NoProgress).expect("runs");
         let accuracy = out.metrics.ground_truth.as_ref().expect("has ground truth");

@@ -1,7 +1,7 @@
 //! The stage registry (as PDAL's): each stage's name, summary and parameter schema with defaults,
 //! served by `GET /api/v1/stages` so a client can build its form from it.
 
-use crate::stages::{dedupe, merge, thin, to_world};
+use crate::stages::{dedupe, merge, thin, to_world, upsample};
 use serde::Serialize;
 use utoipa::PartialSchema;
 
@@ -51,6 +51,14 @@ pub fn stages() -> Vec<StageInfo> {
             config_key: None,
             defaults: none.clone(),
             schema: none.clone(),
+        },
+        StageInfo {
+            name: upsample::NAME,
+            summary: "Upsampling with the station photos: the points each camera sees (QSC depth maps), triangulated in the image; every pixel inside a kept triangle becomes a point where its ray meets the triangle, coloured by the pixel and carrying its distance to the nearest real measurement; scored against held-out real points beside a nearest-neighbour baseline.",
+            source: "Wang et al. §3.2–3.5 and §4 (Table 1)",
+            config_key: Some("upsample"),
+            defaults: serde_json::to_value(upsample::Params::default()).unwrap_or_default(),
+            schema: serde_json::to_value(upsample::Params::schema()).unwrap_or_default(),
         },
         StageInfo {
             name: "evaluate",

@@ -216,15 +216,32 @@ fn thin_to(points: &[Point3], max: usize) -> Vec<Point3> {
 fn height_colors(points: &[[f32; 3]]) -> Vec<[u8; 3]> {
     const VIRIDIS: [[f32; 3]; 5] =
         [[68.0, 1.0, 84.0], [59.0, 82.0, 139.0], [33.0, 145.0, 140.0], [94.0, 201.0, 98.0], [253.0, 231.0, 37.0]];
-    let (lo, hi) = points.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| (lo.min(p[2]), hi.max(p[2])));
+    let heights: Vec<f32> = points.iter().map(|p| p[2]).collect();
+    let (lo, hi) = heights.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), h| (lo.min(*h), hi.max(*h)));
+    ramp(&heights, lo, hi, &VIRIDIS)
+}
+
+/// The dense cloud by its confidence (distance to the nearest real measurement), as Wang et al.
+/// Fig. 6c: dark is close to the real data, bright deviates; the scale ends at the 95th percentile.
+fn confidence_colors(confidence: &[f32]) -> Vec<[u8; 3]> {
+    const INFERNO: [[f32; 3]; 5] =
+        [[0.0, 0.0, 4.0], [87.0, 16.0, 110.0], [188.0, 55.0, 84.0], [249.0, 142.0, 9.0], [252.0, 255.0, 164.0]];
+    let mut sorted: Vec<f32> = confidence.iter().copied().filter(|v| v.is_finite()).collect();
+    sorted.sort_by(f32::total_cmp);
+    let p95 = sorted.get(sorted.len() * 95 / 100).or(sorted.last()).copied().unwrap_or(1.0);
+    ramp(confidence, 0.0, p95, &INFERNO)
+}
+
+/// Each value's colour on a piecewise-linear ramp from `lo` (first stop) to `hi` (last stop).
+fn ramp(values: &[f32], lo: f32, hi: f32, stops: &[[f32; 3]]) -> Vec<[u8; 3]> {
     let span = (hi - lo).max(1e-6);
-    points
+    values
         .iter()
-        .map(|p| {
-            let t = ((p[2] - lo) / span).clamp(0.0, 1.0) * (VIRIDIS.len() - 1) as f32;
-            let i = (t as usize).min(VIRIDIS.len() - 2);
+        .map(|v| {
+            let t = ((v - lo) / span).clamp(0.0, 1.0) * (stops.len() - 1) as f32;
+            let i = (t as usize).min(stops.len() - 2);
             let f = t - i as f32;
-            std::array::from_fn(|k| (VIRIDIS[i][k] + (VIRIDIS[i + 1][k] - VIRIDIS[i][k]) * f) as u8)
+            std::array::from_fn(|k| (stops[i][k] + (stops[i + 1][k] - stops[i][k]) * f) as u8)
         })
         .collect()
 }
@@ -321,6 +338,11 @@ async fn artifact_paths(state: &AppState, id: &str) -> Result<Vec<(String, std::
     Ok(out)
 }
 
+/// The dense cloud's per-point confidence, when the artifact carries it.
+fn confidence(cloud: &scanforge_geom::PointCloud) -> Option<&[f32]> {
+    cloud.extras.iter().find(|(n, _)| n == scanforge_pipeline::stages::upsample::CONFIDENCE).map(|(_, v)| &v[..])
+}
+
 fn load_artifact_clouds(
     artifacts: &[(String, std::path::PathBuf)],
     limits: &scanforge_formats::Limits,
@@ -337,11 +359,13 @@ fn load_artifact_clouds(
         let data = ply::read_ply(&bytes, limits).map_err(ApiError::from_archive)?;
         let keep = stride_indices(data.cloud.len(), MAX_POINTS_PER_NODE);
         let points: Vec<[f32; 3]> = keep.iter().map(|&i| frame.local(&data.cloud.positions[i])).collect();
-        let colors = match &data.cloud.colors {
+        let colors = match (&data.cloud.colors, confidence(&data.cloud)) {
             // The removed points in one colour, so they stand out against the fused cloud.
             _ if name == "removed.ply" => vec![REMOVED_COLOR; points.len()],
-            Some(c) => keep.iter().map(|&i| c[i]).collect(),
-            None => height_colors(&points),
+            // The dense cloud by its confidence, so a look shows where the interpolation is unsure.
+            (_, Some(c)) => confidence_colors(&keep.iter().map(|&i| c[i]).collect::<Vec<_>>()),
+            (Some(c), None) => keep.iter().map(|&i| c[i]).collect(),
+            (None, None) => height_colors(&points),
         };
         out.push((node.to_string(), points, colors));
     }

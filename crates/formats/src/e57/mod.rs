@@ -127,7 +127,7 @@ fn attach_images(images: &[e57::Image], clouds: &[e57::PointCloud], stations: &m
         let station = &mut stations[index];
         let pose = world.map(|w| station.pose.inverse().compose(&w)).unwrap_or_default();
         let file = format!("e57:images2D[{i}]{}", image.name.as_ref().map(|n| format!(" {n}")).unwrap_or_default());
-        station.images.push(StationImage { file, camera, pose });
+        station.images.push(StationImage { file, camera, pose, pixels: None });
     }
 }
 

@@ -5,3 +5,4 @@ pub mod dedupe;
 pub mod merge;
 pub mod thin;
 pub mod to_world;
+pub mod upsample;

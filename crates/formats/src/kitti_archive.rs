@@ -1,0 +1,60 @@
+//! A KITTI frame (`velodyne.bin`, `image_2.png`, `calib.txt`) as a scan archive, optionally with
+//! the upsampling paper's hold-out (Wang et al. §4): keep every k-th laser ring as the station's
+//! cloud and store the others as `ground_truth.points`, so the job scores each interpolated point
+//! by its distance to the nearest held-out real point.
+
+use crate::kitti::{KittiCalib, read_kitti};
+use crate::{FormatError, Limits, Problem};
+use std::io::{Cursor, Write};
+use std::path::Path;
+use zip::write::SimpleFileOptions;
+
+/// The archive's bytes. `keep_every = 1` keeps every ring and writes no ground truth.
+pub fn kitti_archive(frame: &Path, keep_every: u16) -> Result<Vec<u8>, FormatError> {
+    if keep_every == 0 {
+        return Err(FormatError::invalid(Problem::new("keep every 0th ring: use 1 to keep them all")));
+    }
+    let read = |name: &str| {
+        std::fs::read(frame.join(name)).map_err(|e| FormatError::io(format!("reading {}", frame.join(name).display()), e))
+    };
+    let cloud = read_kitti(&read("velodyne.bin")?, &Limits::default()).map_err(|e| e.in_file("velodyne.bin"))?;
+    let calib_text = read("calib.txt")?;
+    let calib = KittiCalib::parse(&String::from_utf8_lossy(&calib_text)).map_err(|e| e.in_file("calib.txt"))?;
+    let png = read("image_2.png")?;
+    let (width, height) = crate::images::image_size(&png).map_err(|e| e.in_file("image_2.png"))?;
+    let ring = cloud.ring.as_ref().ok_or_else(|| {
+        FormatError::invalid(Problem::in_file("velodyne.bin", "the points are not stored ring by ring"))
+    })?;
+    let (kept, held): (Vec<usize>, Vec<usize>) = (0..cloud.len()).partition(|&i| ring[i] % keep_every == 0);
+
+    let io = |e: std::io::Error| FormatError::io("writing the archive", e);
+    let zip_err = |e: zip::result::ZipError| io(std::io::Error::other(e));
+    let mut zip = zip::ZipWriter::new(Cursor::new(Vec::new()));
+    let stored = SimpleFileOptions::default().last_modified_time(zip::DateTime::default());
+    zip.start_file("velodyne.ply", stored).map_err(zip_err)?;
+    crate::ply::write_cloud(&cloud.select(&kept), &mut zip).map_err(io)?;
+    zip.start_file("image_2.png", stored).map_err(zip_err)?;
+    zip.write_all(&png).map_err(io)?;
+    let mut manifest = serde_json::json!({
+        "version": 1,
+        "name": format!("KITTI {}, every {keep_every} of 64 rings", frame.file_name().map(|n| n.to_string_lossy()).unwrap_or_default()),
+        "units": "m",
+        "stations": [{
+            "id": "velodyne",
+            "cloud": "velodyne.ply",
+            "images": [{
+                "file": "image_2.png",
+                "camera": {"model": "pinhole", "fx": calib.fx, "fy": calib.fy, "cx": calib.cx, "cy": calib.cy, "width": width, "height": height},
+                "pose": {"matrix": calib.camera_to_velodyne.to_matrix()},
+            }],
+        }],
+    });
+    if !held.is_empty() {
+        zip.start_file("held_out.ply", stored).map_err(zip_err)?;
+        crate::ply::write_cloud(&cloud.select(&held), &mut zip).map_err(io)?;
+        manifest["ground_truth"] = serde_json::json!({"points": "held_out.ply"});
+    }
+    zip.start_file("manifest.json", stored).map_err(zip_err)?;
+    zip.write_all(manifest.to_string().as_bytes()).map_err(io)?;
+    Ok(zip.finish().map_err(zip_err)?.into_inner())
+}

@@ -1,0 +1,272 @@
+//! Upsampling sparse LiDAR with the station's photos (Wang et al., `shared/design/papers.md` B).
+//! For every image with decoded pixels and a camera model that projects (pinhole, panorama):
+//! 1. the station's raw points are moved into the camera frame (the image pose);
+//! 2. the points the camera sees are kept (`visibility.rs`: QSC depth maps, §3.3–3.4);
+//! 3. they are projected and triangulated in the image, long triangles dropped (`triangles.rs`);
+//! 4. each pixel inside a kept triangle becomes a point: its ray meets the triangle
+//!    (`interpolate.rs`, RT of §3.5), coloured by the pixel.
+//!
+//! Every dense point carries its nearest-neighbour confidence (B6): the distance to the nearest
+//! real measurement of the survey. When the archive holds real points held out of the input
+//! (`ground_truth.points`), every method is also scored against them (`score.rs`, Table 1),
+//! beside the plain nearest-corner baseline. Not yet here: the ray-plane method (segmentation +
+//! RANSAC, §3.5) and the mutual-information refinement of the image pose (§3.1).
+
+mod interpolate;
+mod score;
+mod triangles;
+mod visibility;
+
+pub use interpolate::Method;
+pub use score::NearestStats;
+
+use crate::{PipelineError, Progress, StageReport};
+use interpolate::{View, interpolate};
+use scanforge_geom::{Histogram, NearestPoints, Point3, PointCloud, Qsc, Station, StationImage, Survey};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+pub const NAME: &str = "upsample";
+
+/// The name of the per-point confidence in the dense cloud (metres to the nearest real point).
+pub const CONFIDENCE: &str = "confidence";
+
+/// Upsampling options.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct Params {
+    /// Run the stage at all (it does nothing for a survey without usable images).
+    pub enabled: bool,
+    /// The method whose points become the dense cloud.
+    pub method: Method,
+    /// Use only the points the camera sees (§3.4); off, every projected point is triangulated.
+    pub visibility: bool,
+    /// QSC levels of the coarse and fine depth maps (the paper: 5 and 8).
+    pub low_level: u32,
+    pub high_level: u32,
+    /// A bin's depth is the nearest one that more than this share of its points stay close to
+    /// (§3.3: 60 %).
+    pub proximal_share: f64,
+    /// Visibility tolerance in bin sizes at the bin's depth (`k` of papers.md B4).
+    pub visibility_k: f64,
+    /// Interpolate every n-th pixel in each direction (1: every pixel).
+    pub pixel_step: u32,
+    /// With held-out points in the ground truth, also score the other methods against them.
+    pub compare: bool,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            enabled: true,
+            method: Method::RayTriangle,
+            visibility: true,
+            low_level: 5,
+            high_level: 8,
+            proximal_share: 0.6,
+            visibility_k: 2.0,
+            pixel_step: 1,
+            compare: true,
+        }
+    }
+}
+
+impl Params {
+    pub fn validate(&self) -> Result<(), PipelineError> {
+        let bad = |key: &str, value: String, expected: &str| {
+            Err(PipelineError::InvalidConfig(format!("upsample.{key} is {value}; expected {expected}")))
+        };
+        if self.low_level > 10 || self.high_level > 10 || self.low_level > self.high_level {
+            return bad(
+                "low_level/high_level",
+                format!("{}/{}", self.low_level, self.high_level),
+                "levels 0–10 with low ≤ high",
+            );
+        }
+        if !(self.proximal_share > 0.0 && self.proximal_share < 1.0) {
+            return bad("proximal_share", self.proximal_share.to_string(), "a share in (0, 1)");
+        }
+        if !(self.visibility_k.is_finite() && self.visibility_k > 0.0 && self.visibility_k <= 100.0) {
+            return bad("visibility_k", self.visibility_k.to_string(), "a number of bin sizes in (0, 100]");
+        }
+        if self.pixel_step == 0 || self.pixel_step > 64 {
+            return bad("pixel_step", self.pixel_step.to_string(), "1–64");
+        }
+        Ok(())
+    }
+}
+
+/// What the stage produces: interpolated points in the world frame, coloured by their pixels,
+/// each with its confidence (`CONFIDENCE`).
+#[derive(Debug, Clone, Default)]
+pub struct Upsampled {
+    pub dense: PointCloud,
+}
+
+/// Runs the stage on every usable image of the survey.
+pub fn run(
+    survey: &Survey,
+    params: &Params,
+    progress: &dyn Progress,
+    report: &mut StageReport,
+) -> Result<Upsampled, PipelineError> {
+    report.points_in = survey.point_count();
+    report.set("method", params.method.name());
+    let images: Vec<(&Station, &StationImage)> =
+        survey.stations.iter().flat_map(|s| s.images.iter().map(move |i| (s, i))).collect();
+    let mut skipped = Vec::new();
+    let usable: Vec<_> = images
+        .into_iter()
+        .filter(|(station, image)| match unusable(image) {
+            Some(reason) if params.enabled => {
+                skipped.push(serde_json::json!({"station": station.id, "file": image.file, "reason": reason}));
+                false
+            }
+            _ => params.enabled,
+        })
+        .collect();
+    report.set("skipped", skipped);
+    if usable.is_empty() {
+        report.set("images", Vec::<serde_json::Value>::new());
+        return Ok(Upsampled::default());
+    }
+
+    let held_out = survey.ground_truth.points.as_ref().filter(|p| !p.is_empty() && params.compare);
+    let methods: Vec<Method> = match held_out {
+        Some(_) => Method::ALL.to_vec(),
+        None => vec![params.method],
+    };
+    let mut per_image = Vec::new();
+    let mut dense = PointCloud { colors: Some(Vec::new()), ..Default::default() };
+    let mut others: Vec<(Method, Vec<Point3>)> = methods.iter().map(|m| (*m, Vec::new())).collect();
+    let mut input_in_view: Vec<Point3> = Vec::new();
+    for (k, (station, image)) in usable.iter().enumerate() {
+        if progress.cancelled() {
+            return Err(PipelineError::Cancelled { stage: NAME });
+        }
+        let started = Instant::now();
+        let result = upsample_image(station, image, params, &methods);
+        let world = station.pose.compose(&image.pose);
+        for (method, samples) in &result.samples {
+            let positions = samples.iter().map(|s| world.apply(&s.point));
+            if *method == params.method {
+                let pixels = image.pixels.as_deref();
+                dense.positions.extend(positions.clone());
+                if let (Some(colors), Some(pixels)) = (dense.colors.as_mut(), pixels) {
+                    colors.extend(
+                        samples.iter().map(|s| pixels.get(s.pixel[0] as i64, s.pixel[1] as i64).unwrap_or([0; 3])),
+                    );
+                }
+            }
+            if let Some((_, out)) = others.iter_mut().find(|(m, _)| m == method) {
+                out.extend(positions);
+            }
+        }
+        input_in_view.extend(result.in_view.iter().map(|p| world.apply(p)));
+        per_image.push(serde_json::json!({
+            "station": station.id,
+            "file": image.file,
+            "camera": image.camera.kind(),
+            "points_in_view": result.in_view.len(),
+            "visible": result.visible,
+            "triangles": result.triangulated,
+            "triangles_kept": result.kept,
+            "mean_perimeter_m": result.mean_perimeter_m,
+            "dense_points": result.samples.iter().find(|(m, _)| *m == params.method).map_or(0, |(_, s)| s.len()),
+            "seconds": started.elapsed().as_secs_f64(),
+        }));
+        progress.fraction((k + 1) as f64 / usable.len() as f64 * 0.8);
+    }
+    report.set("images", per_image);
+
+    // B6's nearest-neighbour confidence: the distance to the nearest real measurement.
+    let real: Vec<Point3> =
+        survey.stations.iter().flat_map(|s| s.cloud.positions.iter().map(move |p| s.pose.apply(p))).collect();
+    let confidence = NearestPoints::new(&real).distances(&dense.positions);
+    report.set("confidence", to_value(NearestStats::of(&confidence)));
+    report.set("confidence_histogram", to_value(Histogram::of(&confidence, 40)));
+    dense.extras.push((CONFIDENCE.to_string(), confidence.iter().map(|d| *d as f32).collect()));
+
+    if let Some(held_out) = held_out {
+        let reference = NearestPoints::new(held_out);
+        let mut rows: Vec<serde_json::Value> = others
+            .iter()
+            .map(|(method, points)| row(method.name(), NearestStats::of(&reference.distances(points))))
+            .collect();
+        // The sparse input itself, for scale: how far the kept real points lie from the held-out ones.
+        rows.push(row("input", NearestStats::of(&reference.distances(&input_in_view))));
+        report.set("held_out", rows);
+        report.set("held_out_points", held_out.len());
+    }
+    report.points_out = dense.len();
+    Ok(Upsampled { dense })
+}
+
+fn row(method: &str, stats: Option<NearestStats>) -> serde_json::Value {
+    let mut value = to_value(stats);
+    if let Some(object) = value.as_object_mut() {
+        object.insert("method".into(), method.into());
+    }
+    value
+}
+
+fn to_value(v: impl Serialize) -> serde_json::Value {
+    serde_json::to_value(v).unwrap_or_default()
+}
+
+/// Why an image cannot be used, if it cannot.
+fn unusable(image: &StationImage) -> Option<String> {
+    if !image.camera.projects() {
+        return Some(format!("the {} camera model has no projection here", image.camera.kind()));
+    }
+    match image.pixels.as_deref() {
+        None => Some("its pixels were not loaded".into()),
+        Some(p) if p.width == 0 || p.height == 0 => Some("the picture is empty".into()),
+        Some(_) => None,
+    }
+}
+
+struct ImageResult {
+    /// Camera-frame points that project into the picture.
+    in_view: Vec<Point3>,
+    visible: usize,
+    triangulated: usize,
+    kept: usize,
+    mean_perimeter_m: f64,
+    samples: Vec<(Method, Vec<interpolate::Sample>)>,
+}
+
+fn upsample_image(station: &Station, image: &StationImage, params: &Params, methods: &[Method]) -> ImageResult {
+    let (width, height) = image.pixels.as_deref().map_or((0, 0), |p| (p.width, p.height));
+    let to_camera = image.pose.inverse();
+    let points: Vec<Point3> = station.cloud.positions.iter().map(|p| to_camera.apply(p)).collect();
+    let seen = match (params.visibility, Qsc::new(params.low_level), Qsc::new(params.high_level)) {
+        (true, Some(low), Some(high)) => {
+            visibility::visible(&points, low, high, params.proximal_share, params.visibility_k)
+        }
+        _ => vec![true; points.len()],
+    };
+    let mut in_view = Vec::new();
+    let (mut pixels, mut visible) = (Vec::new(), Vec::new());
+    for (p, seen) in points.iter().zip(&seen) {
+        if let Some(px) = image.camera.project(p, width, height) {
+            in_view.push(*p);
+            if *seen {
+                pixels.push(px);
+                visible.push(*p);
+            }
+        }
+    }
+    let visible_count = visible.len();
+    let mesh = triangles::image_mesh(pixels, visible);
+    let view = View { camera: &image.camera, width, height, step: params.pixel_step };
+    let samples = methods.iter().map(|m| (*m, interpolate(&mesh, view, *m))).collect();
+    ImageResult {
+        in_view,
+        visible: visible_count,
+        triangulated: mesh.triangulated,
+        kept: mesh.corners.len(),
+        mean_perimeter_m: mesh.mean_perimeter_m,
+        samples,
+    }
+}
