@@ -53,23 +53,11 @@ fn inspect_reports_the_real_files_exact_counts_and_image_kinds() {
     }
 }
 
-/// The KITTI frame as an archive, every ring kept, by the CLI (`scanforge kitti`): the Velodyne
-/// scan and the left colour camera, its pose from `calib.txt`.
-fn kitti_archive(out: &Path) {
-    let status = Command::new(BIN)
-        .args(["kitti", "--keep-every", "1", "--out"])
-        .arg(out)
-        .arg(data_dir().join("kitti/000000"))
-        .status()
-        .expect("runs");
-    assert!(status.success());
-}
-
 #[test]
 fn archives_of_kitti_and_the_bunny_report_their_counts_and_poses() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let kitti = tmp.path().join("kitti.zip");
-    kitti_archive(&kitti);
+    kitti_archive(&kitti, 1);
     let info = inspect(&kitti);
     assert_eq!(info["points"], 115_384);
     assert_eq!(info["stations"][0]["attributes"], serde_json::json!(["x", "y", "z", "intensity", "ring"]));

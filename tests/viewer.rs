@@ -116,6 +116,44 @@ fn the_websocket_speaks_viser_1_1_1_like_the_real_server() {
     server.stop();
 }
 
+#[test]
+fn a_kitti_job_shows_its_dense_cloud_coloured_by_confidence() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let archive = tmp.path().join("kitti.zip");
+    kitti_archive(&archive, 4);
+    let server = Server::start(&tmp.path().join("data"), 1);
+    let id = finished_job(&server, &archive);
+    // The stage scored itself against the held-out rings: ray-triangle beats the baseline.
+    let metrics: serde_json::Value =
+        client().get(server.url(&format!("/api/v1/jobs/{id}/metrics"))).send().expect("metrics").json().expect("json");
+    let stage = metrics["stages"].as_array().and_then(|s| s.iter().find(|s| s["name"] == "upsample")).expect("upsample");
+    let mean = |method: &str| {
+        stage["held_out"].as_array().and_then(|rows| rows.iter().find(|r| r["method"] == method)).expect(method)["mean_m"]
+            .as_f64()
+            .expect("mean")
+    };
+    assert!(mean("ray_triangle") < 0.85 * mean("nearest"), "{}", stage["held_out"]);
+    // The scene has the dense cloud as its own node, and the client renders it.
+    let ws = server.url(&format!("/viewer/{id}")).replace("http://", "ws://");
+    let out = tmp.path().join("dump.txt");
+    let run = Command::new("python3")
+        .arg(data_dir().join("../viser/dump_client.py"))
+        .args([ws.as_str(), "1.5"])
+        .arg(tmp.path().join("raw"))
+        .arg(&out)
+        .output()
+        .expect("python3 dump_client.py");
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let dump = std::fs::read_to_string(&out).expect("dump");
+    assert!(dump.contains("name = '/dense'"), "the scene has /dense");
+    let shot = tmp.path().join("kitti.png");
+    screenshot(&server.url(&format!("/viewer/{id}/")), &shot);
+    let (coloured, _) = coloured_pixels(&shot, [0.0, 0.0, 1.0, 1.0]);
+    eprintln!("kitti viewer: {coloured} coloured pixels");
+    assert!(coloured > 3_000, "the street shows ({coloured} coloured pixels)");
+    server.stop();
+}
+
 /// A stable screenshot of `url` in headless Chromium (also copied to `$SCANFORGE_SCREENSHOTS`).
 fn screenshot(url: &str, out: &Path) {
     let run = Command::new("python3")
@@ -257,6 +295,16 @@ fn the_page_uploads_an_archive_sees_it_succeed_and_opens_its_viewer() {
     for (w, r) in widths.iter().zip(&rates) {
         assert!((w / longest - r / widest).abs() < 0.01, "bar {w} for rate {r} of {rates:?}");
     }
+    // The confidence histogram counts every dense point once; the table scores each method.
+    let upsample = metrics["stages"].as_array().and_then(|s| s.iter().find(|s| s["name"] == "upsample")).expect("upsample");
+    let confidence = &upsample["confidence_histogram"];
+    let bins = confidence["counts"].as_array().expect("counts");
+    assert_eq!(result["confidence"]["bins"].as_u64(), Some(bins.len() as u64));
+    let counted = bins.iter().filter_map(|c| c.as_u64()).sum::<u64>();
+    assert_eq!(result["confidence"]["counted"].as_u64(), Some(counted));
+    assert_eq!(counted + confidence["above"].as_u64().unwrap_or(0), upsample["points_out"].as_u64().unwrap_or(0));
+    assert!(counted > 100_000, "the panoramas of both stations were upsampled ({counted})");
+    assert_eq!(result["surface_rows"], serde_json::json!(["ray_triangle", "nearest", "input"]));
     // The embedded viewer shows geometry.
     let rect: Vec<f64> = result["viewer"].as_array().expect("rect").iter().filter_map(|v| v.as_f64()).collect();
     let decoder = png::Decoder::new(std::fs::File::open(&shot).expect("png"));

@@ -167,12 +167,13 @@ function comparisonTable(rows) {
       el("td", {}, mm(r.chamfer_m)), el("td", {}, mm(r.hausdorff_m)), el("td", {}, mm(r.accuracy_median_m)), el("td", {}, pct(r.completeness))))));
 }
 
-/// Each upsampling method's distances to the real points held out of its input: mean m, σ, and
-/// the shares farther than 0.2, 0.4, 0.6 and 0.8 m (the columns of Wang et al.'s Table 1).
-function heldOutTable(rows) {
-  const m = (v) => (v === undefined ? "—" : `${v.toFixed(3)} m`);
+/// Each upsampling method's distances to a reference (the real points held out of its input, or
+/// the true surface): mean m, σ, and the shares farther than 0.2, 0.4, 0.6 and 0.8 m (the columns
+/// of Wang et al.'s Table 1).
+function nearestTable(rows) {
+  const m = (v) => (v === undefined ? "—" : v < 0.1 ? `${(v * 1000).toFixed(2)} mm` : `${v.toFixed(3)} m`);
   const share = (v) => (v === undefined ? "—" : `${(v * 100).toFixed(2)} %`);
-  return el("table", { class: "held-out" },
+  return el("table", { class: "nearest" },
     el("thead", {}, el("tr", {}, ...["Method", "Points", "m", "σ", "> 0.2 m", "> 0.4 m", "> 0.6 m", "> 0.8 m"].map((h) => el("th", {}, h)))),
     el("tbody", {}, ...rows.map((r) => el("tr", {},
       el("td", {}, r.method), el("td", {}, (r.points ?? 0).toLocaleString()), el("td", {}, m(r.mean_m)), el("td", {}, m(r.sigma_m)),
@@ -190,10 +191,15 @@ function stagePlots(stages) {
       out.push(el("h3", {}, `Removal rate against the baselines (${s.name})`), el("p", {}, `Not compared: ${s.comparison_skipped}.`));
     }
     if (s.confidence_histogram) {
-      out.push(el("h3", {}, `Confidence (${s.name})`), histogramChart(s.confidence_histogram, "distance to the nearest real measurement"));
+      const figure = histogramChart(s.confidence_histogram, "distance to the nearest real measurement");
+      figure.classList.add("confidence");
+      out.push(el("h3", {}, `Confidence (${s.name})`), figure);
     }
     if (Array.isArray(s.held_out) && s.held_out.length) {
-      out.push(el("h3", {}, `Against the held-out points (${s.name}, Wang et al. Table 1)`), heldOutTable(s.held_out));
+      out.push(el("h3", {}, `Against the held-out points (${s.name}, Wang et al. Table 1)`), nearestTable(s.held_out));
+    }
+    if (Array.isArray(s.against_surface) && s.against_surface.length) {
+      out.push(el("h3", {}, `Against the reference surface (${s.name})`), nearestTable(s.against_surface));
     }
   }
   return out;

@@ -39,6 +39,13 @@ async def main(base, archive, out_png):
         removal = await page.until(
             "(s => s && s.querySelectorAll('rect').length ? [...s.querySelectorAll('rect')].map(r => +r.getAttribute('width')) : null)"
             "(document.querySelector('#detail-plots svg'))", 30, "the removal chart")
+        # The upsampling stage's confidence histogram and its table against the true surface.
+        confidence = await page.until(
+            "(s => s && s.querySelectorAll('rect.bin').length ? {bins: s.querySelectorAll('rect.bin').length,"
+            " counted: [...s.querySelectorAll('rect.bin')].reduce((a, r) => a + +r.dataset.count, 0)} : null)"
+            "(document.querySelector('#detail-plots figure.confidence svg.histogram'))", 30, "the confidence histogram")
+        surface_rows = await page.js(
+            "[...document.querySelectorAll('#detail-plots table.nearest tbody tr')].map(r => r.cells[0].textContent)")
         png = await page.stable_screenshot()
         rect = await page.js("(r => [r.x, r.y, r.width, r.height])(document.getElementById('detail-viewer').getBoundingClientRect())")
         with open(out_png, "wb") as f:
@@ -47,7 +54,8 @@ async def main(base, archive, out_png):
         await page.js("document.getElementById('detail-chart').scrollIntoView()")
         with open(out_png[:-4] + "-metrics.png", "wb") as f:
             f.write(await page.stable_screenshot())
-        print(json.dumps({"job": job, "state": state, "viewer": rect, "viewer_src": src, "histogram": histogram, "removal_widths": removal}), flush=True)
+        print(json.dumps({"job": job, "state": state, "viewer": rect, "viewer_src": src, "histogram": histogram, "removal_widths": removal,
+                          "confidence": confidence, "surface_rows": surface_rows}), flush=True)
 
 
 if __name__ == "__main__":

@@ -148,6 +148,18 @@ pub fn wait_for(
 }
 
 /// The built-in sample archive, written by `scanforge sample`.
+/// The shared KITTI frame as an archive by the CLI (`scanforge kitti`): every `keep_every`-th
+/// laser ring is the input, the others the held-out ground truth (none for 1).
+pub fn kitti_archive(out: &Path, keep_every: u16) {
+    let run = Command::new(BIN)
+        .args(["kitti", "--keep-every", &keep_every.to_string(), "--out"])
+        .arg(out)
+        .arg(data_dir().join("kitti/000000"))
+        .output()
+        .expect("runs");
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+}
+
 pub fn sample_archive(out: &Path) {
     let made = Command::new(BIN).arg("sample").arg("--out").arg(out).output().expect("scanforge sample");
     assert!(made.status.success());

@@ -1,5 +1,6 @@
 //! The sample archive a fresh install processes: a furnished 6 × 4 × 2.8 m room scanned from two
-//! stations, with the true surface and poses as ground truth.
+//! stations, each with a panorama 10 cm above its scanner (twice the scan's angular resolution,
+//! for the upsampling stage), with the true surface and poses as ground truth.
 
 use crate::{Scene, box_mesh};
 use rand::{Rng, SeedableRng};
@@ -12,6 +13,10 @@ use zip::write::SimpleFileOptions;
 const RANGE_NOISE_M: f64 = 0.002;
 const AZIMUTH_STEPS: usize = 360;
 const ELEVATION_STEPS: usize = 180;
+/// Each station's panorama: 0.5° per pixel, twice the scanner's resolution.
+const PANORAMA: (u32, u32) = (720, 360);
+/// The camera's place in the scanner frame.
+const CAMERA_OFFSET_M: [f64; 3] = [0.0, 0.0, 0.1];
 
 pub fn room() -> Scene {
     Scene::from_parts(&[
@@ -70,7 +75,14 @@ pub fn two_station_room_archive(seed: u64) -> std::io::Result<Vec<u8>> {
         zip.start_file(&file, options).map_err(std::io::Error::other)?;
         scanforge_formats::ply::write_cloud(&cloud, &mut zip)?;
         let pose_json = serde_json::json!({ "translation": pose.translation(), "rotation_wxyz": pose.rotation_wxyz() });
-        stations.push(serde_json::json!({ "id": id, "cloud": file, "pose": pose_json, "platform_height": 1.2 }));
+        let camera = Pose::from_translation_wxyz(CAMERA_OFFSET_M, [1.0, 0.0, 0.0, 0.0]).map_err(std::io::Error::other)?;
+        let (w, h) = PANORAMA;
+        let image = format!("pano/{id}.png");
+        zip.start_file(&image, options).map_err(std::io::Error::other)?;
+        zip.write_all(&crate::simulate::png_bytes(&crate::simulate::render_panorama(&scene, &pose.compose(&camera), w, h), w, h)?)?;
+        let image_json = serde_json::json!([{ "file": image, "camera": { "model": "equirectangular" },
+            "pose": { "translation": CAMERA_OFFSET_M, "rotation_wxyz": [1.0, 0.0, 0.0, 0.0] } }]);
+        stations.push(serde_json::json!({ "id": id, "cloud": file, "pose": pose_json, "platform_height": 1.2, "images": image_json }));
         truth.insert(id.to_string(), serde_json::json!({ "matrix": pose.to_matrix() }));
     }
     zip.start_file("gt/room.ply", options).map_err(std::io::Error::other)?;

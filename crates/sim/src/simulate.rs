@@ -217,7 +217,7 @@ pub fn render_panorama(scene: &crate::Scene, pose: &Pose, width: u32, height: u3
         .collect()
 }
 
-fn png_bytes(rgb: &[u8], width: u32, height: u32) -> std::io::Result<Vec<u8>> {
+pub(crate) fn png_bytes(rgb: &[u8], width: u32, height: u32) -> std::io::Result<Vec<u8>> {
     let mut out = Vec::new();
     {
         let mut encoder = png::Encoder::new(&mut out, width, height);

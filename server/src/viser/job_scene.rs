@@ -96,8 +96,11 @@ impl Framing {
         [(p[0] - self.origin[0]) as f32, (p[1] - self.origin[1]) as f32, (p[2] - self.origin[2]) as f32]
     }
 
-    fn point_size(&self) -> f64 {
-        (self.diagonal / 350.0).max(1e-4)
+    /// A point size for `points`: about their spacing (so a street scan's points do not swell to
+    /// half a metre), within 1/5000 and 1/350 of the scene's diagonal.
+    fn point_size(&self, points: &[[f32; 3]]) -> f64 {
+        let (lo, hi) = ((self.diagonal / 5000.0).max(1e-4), (self.diagonal / 350.0).max(1e-4));
+        typical_spacing(points).map_or(hi, |s| (1.5 * s).clamp(lo, hi))
     }
 }
 
@@ -127,7 +130,7 @@ impl Content {
         for (i, (id, points)) in self.stations.iter().enumerate() {
             let colors = vec![STATION_COLORS[i % STATION_COLORS.len()]; points.len()];
             let name = format!("/stations/{id}");
-            scene.set_node(&name, messages::point_cloud(&name, points, &colors, self.frame.point_size()), false);
+            scene.set_node(&name, messages::point_cloud(&name, points, &colors, self.frame.point_size(points)), false);
         }
         if let Some(glb) = &self.ground_truth {
             scene.set_node("/ground_truth", messages::glb("/ground_truth", glb.clone()), true);
@@ -135,7 +138,7 @@ impl Content {
         // A surface is what people look at first; the clouds stay one click away in the scene tree.
         let clouds_visible = self.ground_truth.is_none();
         for (name, points, colors) in &self.clouds {
-            scene.set_node(name, messages::point_cloud(name, points, colors, self.frame.point_size()), clouds_visible);
+            scene.set_node(name, messages::point_cloud(name, points, colors, self.frame.point_size(points)), clouds_visible);
         }
     }
 }
@@ -182,7 +185,30 @@ fn build_content(
         .filter(|m| !m.faces.is_empty())
         .map(|m| scanforge_formats::glb::mesh_to_glb(m, center, MESH_COLOR));
     let clouds = load_artifact_clouds(artifacts, limits, frame)?;
+    let camera = clouds
+        .iter()
+        .find(|(name, ..)| name == "/dense")
+        .and_then(|(_, dense, _)| behind_the_photo(&survey, dense, frame))
+        .unwrap_or(camera);
     Ok(Content { frame, camera, stations, ground_truth, clouds })
+}
+
+/// For a survey photographed by a pinhole camera (a street frame, say), behind and above the first
+/// such camera, looking at the middle of the dense cloud it produced, so the view opens as the photo
+/// did. Panoramas see all round, so they keep the default.
+fn behind_the_photo(survey: &scanforge_geom::Survey, dense: &[[f32; 3]], frame: Framing) -> Option<([f64; 3], [f64; 3])> {
+    let (station, image) = survey.stations.iter().find_map(|s| {
+        s.images.iter().find(|i| matches!(i.camera, scanforge_geom::Camera::Pinhole { .. })).map(|i| (s, i))
+    })?;
+    let pose = station.pose.compose(&image.pose);
+    let eye = frame.local(&pose.translation());
+    let n = dense.len().max(1) as f64;
+    let look: [f64; 3] = std::array::from_fn(|a| dense.iter().map(|p| p[a] as f64).sum::<f64>() / n);
+    // The camera looks along its +z; up is the world's +z.
+    let forward = pose.rotate(&[0.0, 0.0, 1.0]);
+    let distance = (0..3).map(|a| (look[a] - eye[a] as f64).powi(2)).sum::<f64>().sqrt();
+    let back: [f64; 3] = std::array::from_fn(|a| eye[a] as f64 - 0.4 * distance * forward[a]);
+    Some(([back[0], back[1], back[2] + 0.25 * distance], look))
 }
 
 /// Outside an object scan, looking at its centre; inside an indoor scan (the first station
@@ -200,6 +226,22 @@ fn initial_camera(bounds: &Aabb, center: Point3, first_station: Option<Point3>) 
         }
         None => ([0.9 * d, -0.9 * d, 0.6 * d], [0.0; 3]),
     }
+}
+
+/// The median distance from a sample of points to the nearest other point (`None` for too few).
+fn typical_spacing(points: &[[f32; 3]]) -> Option<f64> {
+    if points.len() < 16 {
+        return None;
+    }
+    // Every k-th point is a probe; the others are the reference, so no probe finds itself.
+    let k = (points.len() / 1000).max(2);
+    let to_f64 = |p: &[f32; 3]| [p[0] as f64, p[1] as f64, p[2] as f64];
+    let probes: Vec<Point3> = points.iter().step_by(k).map(to_f64).collect();
+    let others: Vec<Point3> = points.iter().enumerate().filter(|(i, _)| i % k != 0).map(|(_, p)| to_f64(p)).collect();
+    let mut d = scanforge_geom::NearestPoints::new(&others).distances(&probes);
+    let mid = d.len() / 2;
+    let (_, median, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(*median).filter(|m| m.is_finite() && *m > 0.0)
 }
 
 /// Every k-th index so that at most `max` remain (deterministic; keeps the scan's layout).
@@ -275,6 +317,16 @@ fn metrics_markdown(m: &serde_json::Value) -> String {
             s["points_out"]
         ));
     }
+    let upsample = m["stages"].as_array().into_iter().flatten().find(|s| s["name"] == "upsample");
+    if let Some(u) = upsample.filter(|u| u["points_out"].as_u64().unwrap_or(0) > 0) {
+        text.push_str(&format!(
+            "\n**Upsampled** {} points from {} images; distance to the nearest real point: median {:.3} m, mean {:.3} m\n",
+            u["points_out"],
+            u["images"].as_array().map_or(0, Vec::len),
+            u["confidence"]["median_m"].as_f64().unwrap_or(f64::NAN),
+            u["confidence"]["mean_m"].as_f64().unwrap_or(f64::NAN)
+        ));
+    }
     if let Some(g) = m.get("ground_truth").filter(|g| g.is_object()) {
         let mm = |k: &str| g[k].as_f64().unwrap_or(f64::NAN) * 1000.0;
         text.push_str(&format!(
@@ -309,7 +361,7 @@ async fn watch(state: AppState, id: String, scene: Arc<Scene>, frame: Framing) {
                     if !scene.has_node(&name) {
                         scene.set_node(
                             &name,
-                            messages::point_cloud(&name, &points, &colors, frame.point_size()),
+                            messages::point_cloud(&name, &points, &colors, frame.point_size(&points)),
                             clouds_visible,
                         );
                     }

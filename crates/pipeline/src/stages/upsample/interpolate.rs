@@ -174,7 +174,7 @@ mod tests {
                 points.push(scale(ray, t));
             }
         }
-        let mesh = image_mesh(pixels, points);
+        let mesh = image_mesh(pixels, points, 1.0);
         let view = View { camera: &camera, width: 200, height: 200, step: 1 };
         let off_plane = |s: &Sample| (s.point[2] - 8.0 - 0.5 * s.point[0]).abs();
         let rt = interpolate(&mesh, view, Method::RayTriangle);

@@ -9,7 +9,7 @@
 //! Every dense point carries its nearest-neighbour confidence (B6): the distance to the nearest
 //! real measurement of the survey. When the archive holds real points held out of the input
 //! (`ground_truth.points`), every method is also scored against them (`score.rs`, Table 1),
-//! beside the plain nearest-corner baseline. Not yet here: the ray-plane method (segmentation +
+//! beside the plain nearest-corner baseline; with a reference surface, against that too. Not yet here: the ray-plane method (segmentation +
 //! RANSAC, §3.5) and the mutual-information refinement of the image pose (§3.1).
 
 mod interpolate;
@@ -49,6 +49,9 @@ pub struct Params {
     pub proximal_share: f64,
     /// Visibility tolerance in bin sizes at the bin's depth (`k` of papers.md B4).
     pub visibility_k: f64,
+    /// Triangles whose 3-D perimeter exceeds this multiple of the mean are not interpolated
+    /// (§3.5: 1, the mean itself).
+    pub max_perimeter_ratio: f64,
     /// Interpolate every n-th pixel in each direction (1: every pixel).
     pub pixel_step: u32,
     /// With held-out points in the ground truth, also score the other methods against them.
@@ -65,6 +68,7 @@ impl Default for Params {
             high_level: 8,
             proximal_share: 0.6,
             visibility_k: 2.0,
+            max_perimeter_ratio: 1.0,
             pixel_step: 1,
             compare: true,
         }
@@ -88,6 +92,9 @@ impl Params {
         }
         if !(self.visibility_k.is_finite() && self.visibility_k > 0.0 && self.visibility_k <= 100.0) {
             return bad("visibility_k", self.visibility_k.to_string(), "a number of bin sizes in (0, 100]");
+        }
+        if !(self.max_perimeter_ratio.is_finite() && self.max_perimeter_ratio > 0.0) {
+            return bad("max_perimeter_ratio", self.max_perimeter_ratio.to_string(), "a positive multiple of the mean");
         }
         if self.pixel_step == 0 || self.pixel_step > 64 {
             return bad("pixel_step", self.pixel_step.to_string(), "1–64");
@@ -132,9 +139,10 @@ pub fn run(
     }
 
     let held_out = survey.ground_truth.points.as_ref().filter(|p| !p.is_empty() && params.compare);
-    let methods: Vec<Method> = match held_out {
-        Some(_) => Method::ALL.to_vec(),
-        None => vec![params.method],
+    let has_surface = survey.ground_truth.mesh.as_ref().is_some_and(|m| !m.faces.is_empty());
+    let methods: Vec<Method> = match held_out.is_some() || (has_surface && params.compare) {
+        true => Method::ALL.to_vec(),
+        false => vec![params.method],
     };
     let mut per_image = Vec::new();
     let mut dense = PointCloud { colors: Some(Vec::new()), ..Default::default() };
@@ -187,6 +195,16 @@ pub fn run(
     report.set("confidence_histogram", to_value(Histogram::of(&confidence, 40)));
     dense.extras.push((CONFIDENCE.to_string(), confidence.iter().map(|d| *d as f32).collect()));
 
+    // With a reference surface, each method's distances to it (the simulator knows the truth).
+    if let Some(mesh) = survey.ground_truth.mesh.as_ref().filter(|m| !m.faces.is_empty() && params.compare) {
+        let surface = scanforge_geom::NearestSurface::new(mesh);
+        let rows: Vec<serde_json::Value> = others
+            .iter()
+            .map(|(method, points)| row(method.name(), NearestStats::of(&surface.distances(points))))
+            .chain(std::iter::once(row("input", NearestStats::of(&surface.distances(&input_in_view)))))
+            .collect();
+        report.set("against_surface", rows);
+    }
     if let Some(held_out) = held_out {
         let reference = NearestPoints::new(held_out);
         let mut rows: Vec<serde_json::Value> = others
@@ -258,7 +276,7 @@ fn upsample_image(station: &Station, image: &StationImage, params: &Params, meth
         }
     }
     let visible_count = visible.len();
-    let mesh = triangles::image_mesh(pixels, visible);
+    let mesh = triangles::image_mesh(pixels, visible, params.max_perimeter_ratio);
     let view = View { camera: &image.camera, width, height, step: params.pixel_step };
     let samples = methods.iter().map(|m| (*m, interpolate(&mesh, view, *m))).collect();
     ImageResult {

@@ -1,7 +1,8 @@
 //! The ray-triangle method's mesh (Wang et al. §3.5, `shared/design/papers.md` B5): the visible
 //! points projected into the image, a 2-D Delaunay triangulation of the projections (spade,
 //! bulk-loaded), and the triangles whose 3-D perimeter exceeds the mean 3-D perimeter dropped
-//! (the hull's long sliver triangles and those spanning depth jumps).
+//! (the hull's long sliver triangles and those spanning depth jumps). `max_perimeter_ratio`
+//! scales that bound (the paper: 1).
 
 use scanforge_geom::Point3;
 use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
@@ -33,8 +34,9 @@ pub struct ImageMesh {
     pub mean_perimeter_m: f64,
 }
 
-/// Delaunay over the projections, then the mean-perimeter filter.
-pub fn image_mesh(pixels: Vec<[f64; 2]>, points: Vec<Point3>) -> ImageMesh {
+/// Delaunay over the projections, then the mean-perimeter filter: triangles longer than
+/// `max_perimeter_ratio` × the mean 3-D perimeter are dropped.
+pub fn image_mesh(pixels: Vec<[f64; 2]>, points: Vec<Point3>, max_perimeter_ratio: f64) -> ImageMesh {
     let vertices: Vec<Projected> =
         pixels.iter().enumerate().map(|(i, px)| Projected { px: *px, index: i as u32 }).collect();
     // Bulk loading never fails on finite input; on anything else there is simply no mesh.
@@ -49,7 +51,7 @@ pub fn image_mesh(pixels: Vec<[f64; 2]>, points: Vec<Point3>) -> ImageMesh {
     };
     let perimeters: Vec<f64> = all.iter().map(|&[a, b, c]| distance(a, b) + distance(b, c) + distance(c, a)).collect();
     let mean = perimeters.iter().sum::<f64>() / perimeters.len().max(1) as f64;
-    let corners = all.iter().zip(&perimeters).filter(|(_, p)| **p <= mean).map(|(t, _)| *t).collect();
+    let corners = all.iter().zip(&perimeters).filter(|(_, p)| **p <= max_perimeter_ratio * mean).map(|(t, _)| *t).collect();
     ImageMesh { pixels, points, corners, triangulated: all.len(), mean_perimeter_m: mean }
 }
 
@@ -68,7 +70,7 @@ mod tests {
                 points.push([i as f64 * 0.1 * depth / 10.0, j as f64 * 0.1 * depth / 10.0, depth]);
             }
         }
-        let mesh = image_mesh(pixels, points.clone());
+        let mesh = image_mesh(pixels, points.clone(), 1.0);
         assert_eq!(mesh.triangulated, 2 * 19 * 19);
         let spans_jump = |t: &[u32; 3]| {
             let near = t.iter().filter(|&&k| points[k as usize][2] < 20.0).count();
