@@ -1,0 +1,84 @@
+//! The upsampling stage (Wang et al.) on real data: the KITTI frame with three rings in four held
+//! out (the paper's §4 protocol), and the sample room's panoramas against the true surface.
+
+mod common;
+
+use common::*;
+use scanforge_formats::{Limits, LoadMode, load_survey};
+use scanforge_geom::Survey;
+use scanforge_pipeline::stages::upsample::{self, Method};
+use scanforge_pipeline::{NoProgress, StageReport};
+
+fn load(archive: &std::path::Path) -> Survey {
+    load_survey(archive, &Limits::default(), LoadMode::WithImages).expect("loads").0
+}
+
+fn run(survey: &Survey, params: &upsample::Params) -> (upsample::Upsampled, StageReport) {
+    let mut report = StageReport::new(upsample::NAME);
+    let out = upsample::run(survey, params, &NoProgress, &mut report).expect("runs");
+    (out, report)
+}
+
+/// A method's row of a stage's scores (`held_out` or `against_surface`).
+fn row<'a>(report: &'a StageReport, table: &str, method: &str) -> &'a serde_json::Value {
+    report.extra[table].as_array().and_then(|rows| rows.iter().find(|r| r["method"] == method)).expect(method)
+}
+
+fn mean(report: &StageReport, table: &str, method: &str) -> f64 {
+    row(report, table, method)["mean_m"].as_f64().expect("mean")
+}
+
+#[test]
+fn kitti_ray_triangle_beats_the_baseline_and_visibility_helps() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let archive = tmp.path().join("kitti.zip");
+    kitti_archive(&archive, 4);
+    let survey = load(&archive);
+    let (out, report) = run(&survey, &upsample::Params::default());
+    let rt = row(&report, "held_out", "ray_triangle");
+    eprintln!("held out: {}", report.extra["held_out"]);
+    // Measured 0.095 m mean, σ 0.070, 0.25 % beyond 0.4 m (Table 1's RT rows: 0.089–0.13 m).
+    assert!(rt["mean_m"].as_f64().expect("mean") < 0.11, "{rt}");
+    assert!(rt["sigma_m"].as_f64().expect("σ") < 0.09, "{rt}");
+    assert!(rt["beyond"][1].as_f64().expect("share") < 0.01, "{rt}");
+    assert!(mean(&report, "held_out", "nearest") > 1.15 * mean(&report, "held_out", "ray_triangle"));
+    // Interpolated points lie nearer the held-out rings than the kept rings do.
+    assert!(mean(&report, "held_out", "input") > 1.5 * mean(&report, "held_out", "ray_triangle"));
+    let in_view = report.extra["images"][0]["points_in_view"].as_u64().expect("count") as usize;
+    assert!(out.dense.len() > 20 * in_view, "{} dense from {in_view}", out.dense.len());
+
+    // Every dense point has the colour of the pixel it reprojects into, and a confidence.
+    let image = &survey.stations[0].images[0];
+    let pixels = image.pixels.as_deref().expect("decoded");
+    let to_camera = image.pose.inverse();
+    let colors = out.dense.colors.as_ref().expect("coloured");
+    for i in (0..out.dense.len()).step_by(997) {
+        let px = image.camera.project(&to_camera.apply(&out.dense.positions[i]), pixels.width, pixels.height);
+        let px = px.expect("in the picture");
+        assert_eq!(Some(colors[i]), pixels.get(px[0] as i64, px[1] as i64), "point {i} at {px:?}");
+    }
+    let confidence = &out.dense.extras.iter().find(|(n, _)| n == upsample::CONFIDENCE).expect("confidence").1;
+    assert_eq!(confidence.len(), out.dense.len());
+
+    // Without the visibility test, points seen through gaps are triangulated too: worse.
+    let (_, blind) = run(&survey, &upsample::Params { visibility: false, ..Default::default() });
+    assert!(mean(&blind, "held_out", "ray_triangle") > 1.1 * mean(&report, "held_out", "ray_triangle"));
+}
+
+#[test]
+fn the_sample_panoramas_upsample_onto_the_true_surface() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let archive = tmp.path().join("room.zip");
+    sample_archive(&archive);
+    let survey = load(&archive);
+    let (out, report) = run(&survey, &upsample::Params::default());
+    eprintln!("against the surface: {}", report.extra["against_surface"]);
+    let rt = row(&report, "against_surface", "ray_triangle");
+    // Measured: 1.0 mm mean, 0.8 mm median (the scanner's noise is 2 mm σ; the input's mean 1.3 mm).
+    assert!(rt["median_m"].as_f64().expect("median") < 0.0012, "{rt}");
+    assert!(mean(&report, "against_surface", "ray_triangle") < mean(&report, "against_surface", "input"));
+    assert!(mean(&report, "against_surface", "nearest") > 2.0 * mean(&report, "against_surface", "ray_triangle"));
+    assert!(out.dense.len() as f64 > 2.5 * survey.point_count() as f64, "{} dense", out.dense.len());
+    assert_eq!(report.extra["images"].as_array().map(Vec::len), Some(2), "both panoramas");
+    assert_eq!(Method::ALL.len() + 1, report.extra["against_surface"].as_array().map_or(0, Vec::len));
+}
