@@ -60,6 +60,9 @@ fn kitti_ray_triangle_beats_the_baseline_and_visibility_helps() {
     let confidence = &out.dense.extras.iter().find(|(n, _)| n == upsample::CONFIDENCE).expect("confidence").1;
     assert_eq!(confidence.len(), out.dense.len());
 
+    // A street is not all planes: there, ray-triangle beats ray-plane, as the paper found when
+    // "the planar structure assumption is violated" (measured 0.095 against 0.151 m).
+    assert!(mean(&report, "held_out", "ray_plane") > 1.2 * mean(&report, "held_out", "ray_triangle"));
     // Without the visibility test, points seen through gaps are triangulated too: worse.
     let (_, blind) = run(&survey, &upsample::Params { visibility: false, ..Default::default() });
     assert!(mean(&blind, "held_out", "ray_triangle") > 1.1 * mean(&report, "held_out", "ray_triangle"));
@@ -78,6 +81,11 @@ fn the_sample_panoramas_upsample_onto_the_true_surface() {
     assert!(rt["median_m"].as_f64().expect("median") < 0.0012, "{rt}");
     assert!(mean(&report, "against_surface", "ray_triangle") < mean(&report, "against_surface", "input"));
     assert!(mean(&report, "against_surface", "nearest") > 2.0 * mean(&report, "against_surface", "ray_triangle"));
+    // The room is all planes, so the ray-plane method puts most points on them exactly (median
+    // measured 0.0 mm against RT's 0.8 mm), with a tail where a segment spans two faces.
+    let median = |m: &str| row(&report, "against_surface", m)["median_m"].as_f64().expect("median");
+    assert!(median("ray_plane") < 0.5 * median("ray_triangle"), "{}", report.extra["against_surface"]);
+    assert!(row(&report, "against_surface", "ray_plane")["beyond"][0].as_f64().expect("share") < 0.005);
     assert!(out.dense.len() as f64 > 2.5 * survey.point_count() as f64, "{} dense", out.dense.len());
     assert_eq!(report.extra["images"].as_array().map(Vec::len), Some(2), "both panoramas");
     assert_eq!(Method::ALL.len() + 1, report.extra["against_surface"].as_array().map_or(0, Vec::len));

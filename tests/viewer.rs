@@ -126,7 +126,8 @@ fn a_kitti_job_shows_its_dense_cloud_coloured_by_confidence() {
     // The stage scored itself against the held-out rings: ray-triangle beats the baseline.
     let metrics: serde_json::Value =
         client().get(server.url(&format!("/api/v1/jobs/{id}/metrics"))).send().expect("metrics").json().expect("json");
-    let stage = metrics["stages"].as_array().and_then(|s| s.iter().find(|s| s["name"] == "upsample")).expect("upsample");
+    let stage =
+        metrics["stages"].as_array().and_then(|s| s.iter().find(|s| s["name"] == "upsample")).expect("upsample");
     let mean = |method: &str| {
         stage["held_out"].as_array().and_then(|rows| rows.iter().find(|r| r["method"] == method)).expect(method)["mean_m"]
             .as_f64()
@@ -296,7 +297,8 @@ fn the_page_uploads_an_archive_sees_it_succeed_and_opens_its_viewer() {
         assert!((w / longest - r / widest).abs() < 0.01, "bar {w} for rate {r} of {rates:?}");
     }
     // The confidence histogram counts every dense point once; the table scores each method.
-    let upsample = metrics["stages"].as_array().and_then(|s| s.iter().find(|s| s["name"] == "upsample")).expect("upsample");
+    let upsample =
+        metrics["stages"].as_array().and_then(|s| s.iter().find(|s| s["name"] == "upsample")).expect("upsample");
     let confidence = &upsample["confidence_histogram"];
     let bins = confidence["counts"].as_array().expect("counts");
     assert_eq!(result["confidence"]["bins"].as_u64(), Some(bins.len() as u64));
@@ -304,7 +306,7 @@ fn the_page_uploads_an_archive_sees_it_succeed_and_opens_its_viewer() {
     assert_eq!(result["confidence"]["counted"].as_u64(), Some(counted));
     assert_eq!(counted + confidence["above"].as_u64().unwrap_or(0), upsample["points_out"].as_u64().unwrap_or(0));
     assert!(counted > 100_000, "the panoramas of both stations were upsampled ({counted})");
-    assert_eq!(result["surface_rows"], serde_json::json!(["ray_triangle", "nearest", "input"]));
+    assert_eq!(result["surface_rows"], serde_json::json!(["ray_triangle", "ray_plane", "nearest", "input"]));
     // The embedded viewer shows geometry.
     let rect: Vec<f64> = result["viewer"].as_array().expect("rect").iter().filter_map(|v| v.as_f64()).collect();
     let decoder = png::Decoder::new(std::fs::File::open(&shot).expect("png"));

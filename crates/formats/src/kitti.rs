@@ -99,7 +99,13 @@ impl KittiCalib {
         let rows = std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]));
         let camera_from_velodyne = Pose::from_matrix(rows)
             .map_err(|e| FormatError::invalid(Problem::new(format!("calib.txt camera transform: {e}"))))?;
-        Ok(KittiCalib { fx: p2[0], fy: p2[5], cx: p2[2], cy: p2[6], camera_to_velodyne: camera_from_velodyne.inverse() })
+        Ok(KittiCalib {
+            fx: p2[0],
+            fy: p2[5],
+            cx: p2[2],
+            cy: p2[6],
+            camera_to_velodyne: camera_from_velodyne.inverse(),
+        })
     }
 
     /// The pinhole camera for a `width × height` picture (rectified: no distortion).

@@ -15,7 +15,8 @@ pub fn kitti_archive(frame: &Path, keep_every: u16) -> Result<Vec<u8>, FormatErr
         return Err(FormatError::invalid(Problem::new("keep every 0th ring: use 1 to keep them all")));
     }
     let read = |name: &str| {
-        std::fs::read(frame.join(name)).map_err(|e| FormatError::io(format!("reading {}", frame.join(name).display()), e))
+        std::fs::read(frame.join(name))
+            .map_err(|e| FormatError::io(format!("reading {}", frame.join(name).display()), e))
     };
     let cloud = read_kitti(&read("velodyne.bin")?, &Limits::default()).map_err(|e| e.in_file("velodyne.bin"))?;
     let calib_text = read("calib.txt")?;

@@ -138,7 +138,8 @@ mod tests {
             assert_round_trip(&pano, p, 2048, 1024);
         }
         let distortion = [-0.3, 0.1, 0.001, -0.002, 0.0];
-        let pinhole = Camera::Pinhole { fx: 700.0, fy: 710.0, cx: 600.0, cy: 180.0, width: 1224, height: 370, distortion };
+        let pinhole =
+            Camera::Pinhole { fx: 700.0, fy: 710.0, cx: 600.0, cy: 180.0, width: 1224, height: 370, distortion };
         for p in [[0.1, 0.05, 1.0], [-3.0, 1.0, 10.0], [4.0, -1.2, 9.0]] {
             assert_round_trip(&pinhole, p, 1224, 370);
         }

@@ -1,6 +1,6 @@
 use crate::{Camera, Mesh, Point3, PointCloud, Pose, RgbImage};
-use std::sync::Arc;
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// A photo taken at a station; its pose maps the camera frame into the station's sensor frame.
 #[derive(Debug, Clone, PartialEq)]

@@ -75,11 +75,16 @@ pub fn two_station_room_archive(seed: u64) -> std::io::Result<Vec<u8>> {
         zip.start_file(&file, options).map_err(std::io::Error::other)?;
         scanforge_formats::ply::write_cloud(&cloud, &mut zip)?;
         let pose_json = serde_json::json!({ "translation": pose.translation(), "rotation_wxyz": pose.rotation_wxyz() });
-        let camera = Pose::from_translation_wxyz(CAMERA_OFFSET_M, [1.0, 0.0, 0.0, 0.0]).map_err(std::io::Error::other)?;
+        let camera =
+            Pose::from_translation_wxyz(CAMERA_OFFSET_M, [1.0, 0.0, 0.0, 0.0]).map_err(std::io::Error::other)?;
         let (w, h) = PANORAMA;
         let image = format!("pano/{id}.png");
         zip.start_file(&image, options).map_err(std::io::Error::other)?;
-        zip.write_all(&crate::simulate::png_bytes(&crate::simulate::render_panorama(&scene, &pose.compose(&camera), w, h), w, h)?)?;
+        zip.write_all(&crate::simulate::png_bytes(
+            &crate::simulate::render_panorama(&scene, &pose.compose(&camera), w, h),
+            w,
+            h,
+        )?)?;
         let image_json = serde_json::json!([{ "file": image, "camera": { "model": "equirectangular" },
             "pose": { "translation": CAMERA_OFFSET_M, "rotation_wxyz": [1.0, 0.0, 0.0, 0.0] } }]);
         stations.push(serde_json::json!({ "id": id, "cloud": file, "pose": pose_json, "platform_height": 1.2, "images": image_json }));

@@ -138,7 +138,11 @@ impl Content {
         // A surface is what people look at first; the clouds stay one click away in the scene tree.
         let clouds_visible = self.ground_truth.is_none();
         for (name, points, colors) in &self.clouds {
-            scene.set_node(name, messages::point_cloud(name, points, colors, self.frame.point_size(points)), clouds_visible);
+            scene.set_node(
+                name,
+                messages::point_cloud(name, points, colors, self.frame.point_size(points)),
+                clouds_visible,
+            );
         }
     }
 }
@@ -196,7 +200,11 @@ fn build_content(
 /// For a survey photographed by a pinhole camera (a street frame, say), behind and above the first
 /// such camera, looking at the middle of the dense cloud it produced, so the view opens as the photo
 /// did. Panoramas see all round, so they keep the default.
-fn behind_the_photo(survey: &scanforge_geom::Survey, dense: &[[f32; 3]], frame: Framing) -> Option<([f64; 3], [f64; 3])> {
+fn behind_the_photo(
+    survey: &scanforge_geom::Survey,
+    dense: &[[f32; 3]],
+    frame: Framing,
+) -> Option<([f64; 3], [f64; 3])> {
     let (station, image) = survey.stations.iter().find_map(|s| {
         s.images.iter().find(|i| matches!(i.camera, scanforge_geom::Camera::Pinhole { .. })).map(|i| (s, i))
     })?;

@@ -7,27 +7,14 @@
 use super::triangles::ImageMesh;
 use rayon::prelude::*;
 use scanforge_geom::{Camera, Point3};
-use serde::{Deserialize, Serialize};
 
-/// How a pixel's depth is found.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum Method {
+/// How a pixel inside a triangle gets its depth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TriangleRule {
     /// Intersect the pixel's ray with the triangle's plane (Wang et al. RT).
     RayTriangle,
     /// The range of the triangle's corner nearest in the image (the baseline).
-    Nearest,
-}
-
-impl Method {
-    pub const ALL: [Method; 2] = [Method::RayTriangle, Method::Nearest];
-
-    pub fn name(&self) -> &'static str {
-        match self {
-            Method::RayTriangle => "ray_triangle",
-            Method::Nearest => "nearest",
-        }
-    }
+    NearestCorner,
 }
 
 /// One interpolated point: its pixel and its camera-frame position.
@@ -49,7 +36,7 @@ pub struct View<'a> {
 
 /// Every pixel centre (on the `step` grid) inside a kept triangle, once (the first triangle that
 /// claims a pixel on a shared edge keeps it), with its interpolated point.
-pub fn interpolate(mesh: &ImageMesh, view: View<'_>, method: Method) -> Vec<Sample> {
+pub fn interpolate(mesh: &ImageMesh, view: View<'_>, method: TriangleRule) -> Vec<Sample> {
     let per_triangle: Vec<Vec<Sample>> =
         mesh.corners.par_iter().map(|corners| triangle_samples(mesh, corners, view, method)).collect();
     let mut claimed = vec![false; view.width as usize * view.height as usize];
@@ -63,7 +50,7 @@ pub fn interpolate(mesh: &ImageMesh, view: View<'_>, method: Method) -> Vec<Samp
     out
 }
 
-fn triangle_samples(mesh: &ImageMesh, corners: &[u32; 3], view: View<'_>, method: Method) -> Vec<Sample> {
+fn triangle_samples(mesh: &ImageMesh, corners: &[u32; 3], view: View<'_>, method: TriangleRule) -> Vec<Sample> {
     let [a, b, c] = corners.map(|k| mesh.pixels[k as usize]);
     let area = edge(a, b, c);
     if area.abs() < 1e-12 {
@@ -86,8 +73,8 @@ fn triangle_samples(mesh: &ImageMesh, corners: &[u32; 3], view: View<'_>, method
             if wa >= 0.0 && wb >= 0.0 && wc >= 0.0 {
                 if let Some(ray) = view.camera.ray(p, view.width, view.height) {
                     let point = match method {
-                        Method::RayTriangle => intersect_plane(ray, pa, normal),
-                        Method::Nearest => {
+                        TriangleRule::RayTriangle => intersect_plane(ray, pa, normal),
+                        TriangleRule::NearestCorner => {
                             let nearest = if wa >= wb && wa >= wc {
                                 pa
                             } else if wb >= wc {
@@ -177,12 +164,12 @@ mod tests {
         let mesh = image_mesh(pixels, points, 1.0);
         let view = View { camera: &camera, width: 200, height: 200, step: 1 };
         let off_plane = |s: &Sample| (s.point[2] - 8.0 - 0.5 * s.point[0]).abs();
-        let rt = interpolate(&mesh, view, Method::RayTriangle);
+        let rt = interpolate(&mesh, view, TriangleRule::RayTriangle);
         // The far side's triangles are longer than the mean and dropped (the paper's rule), so
         // about 60 % of the 196² covered pixels get a point.
         assert!(rt.len() > 15_000, "{} pixels filled", rt.len());
         assert!(rt.iter().map(off_plane).fold(0.0, f64::max) < 1e-9);
-        let nearest = interpolate(&mesh, view, Method::Nearest);
+        let nearest = interpolate(&mesh, view, TriangleRule::NearestCorner);
         assert_eq!(nearest.len(), rt.len(), "the baseline fills the same pixels");
         let mean_off = nearest.iter().map(off_plane).sum::<f64>() / nearest.len() as f64;
         assert!(mean_off > 1e-3, "nearest-corner ranges step off the plane: {mean_off}");

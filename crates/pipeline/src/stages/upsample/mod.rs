@@ -4,29 +4,56 @@
 //! 2. the points the camera sees are kept (`visibility.rs`: QSC depth maps, §3.3–3.4);
 //! 3. they are projected and triangulated in the image, long triangles dropped (`triangles.rs`);
 //! 4. each pixel inside a kept triangle becomes a point: its ray meets the triangle
-//!    (`interpolate.rs`, RT of §3.5), coloured by the pixel.
+//!    (`interpolate.rs`, RT of §3.5), coloured by the pixel; or, with the ray-plane method (RP),
+//!    each pixel of an image segment (`segment.rs`) meets the plane RANSAC fitted to the
+//!    segment's points (`ray_plane.rs`).
 //!
 //! Every dense point carries its nearest-neighbour confidence (B6): the distance to the nearest
 //! real measurement of the survey. When the archive holds real points held out of the input
 //! (`ground_truth.points`), every method is also scored against them (`score.rs`, Table 1),
-//! beside the plain nearest-corner baseline; with a reference surface, against that too. Not yet here: the ray-plane method (segmentation +
-//! RANSAC, §3.5) and the mutual-information refinement of the image pose (§3.1).
+//! beside the plain nearest-corner baseline; with a reference surface, against that too. Not yet
+//! here: the mutual-information refinement of the image pose (§3.1).
 
 mod interpolate;
+mod ray_plane;
 mod score;
+mod segment;
 mod triangles;
 mod visibility;
 
-pub use interpolate::Method;
 pub use score::NearestStats;
 
 use crate::{PipelineError, Progress, StageReport};
-use interpolate::{View, interpolate};
+use interpolate::{TriangleRule, View, interpolate};
 use scanforge_geom::{Histogram, NearestPoints, Point3, PointCloud, Qsc, Station, StationImage, Survey};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 pub const NAME: &str = "upsample";
+
+/// How a pixel's point is found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// The pixel's ray meets the triangle of visible points around it (§3.5 RT).
+    RayTriangle,
+    /// The pixel's ray meets the plane fitted to its image segment's points (§3.5 RP).
+    RayPlane,
+    /// The range of the nearest corner of the triangle around it (the plain baseline of B6).
+    Nearest,
+}
+
+impl Method {
+    pub const ALL: [Method; 3] = [Method::RayTriangle, Method::RayPlane, Method::Nearest];
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::RayTriangle => "ray_triangle",
+            Method::RayPlane => "ray_plane",
+            Method::Nearest => "nearest",
+        }
+    }
+}
 
 /// The name of the per-point confidence in the dense cloud (metres to the nearest real point).
 pub const CONFIDENCE: &str = "confidence";
@@ -52,6 +79,10 @@ pub struct Params {
     /// Triangles whose 3-D perimeter exceeds this multiple of the mean are not interpolated
     /// (§3.5: 1, the mean itself).
     pub max_perimeter_ratio: f64,
+    /// The ray-plane method's image segmentation: Felzenszwalb–Huttenlocher's scale `k` (larger,
+    /// larger segments) and smallest segment in pixels.
+    pub segment_scale: f64,
+    pub segment_min_pixels: usize,
     /// Interpolate every n-th pixel in each direction (1: every pixel).
     pub pixel_step: u32,
     /// With held-out points in the ground truth, also score the other methods against them.
@@ -69,6 +100,8 @@ impl Default for Params {
             proximal_share: 0.6,
             visibility_k: 2.0,
             max_perimeter_ratio: 1.0,
+            segment_scale: 500.0,
+            segment_min_pixels: 100,
             pixel_step: 1,
             compare: true,
         }
@@ -96,10 +129,19 @@ impl Params {
         if !(self.max_perimeter_ratio.is_finite() && self.max_perimeter_ratio > 0.0) {
             return bad("max_perimeter_ratio", self.max_perimeter_ratio.to_string(), "a positive multiple of the mean");
         }
+        if !(self.segment_scale.is_finite() && self.segment_scale > 0.0) {
+            return bad("segment_scale", self.segment_scale.to_string(), "a positive number");
+        }
         if self.pixel_step == 0 || self.pixel_step > 64 {
             return bad("pixel_step", self.pixel_step.to_string(), "1–64");
         }
         Ok(())
+    }
+}
+
+impl Params {
+    fn segmentation(&self) -> segment::SegmentParams {
+        segment::SegmentParams { scale: self.segment_scale, min_size: self.segment_min_pixels, ..Default::default() }
     }
 }
 
@@ -180,6 +222,9 @@ pub fn run(
             "triangles": result.triangulated,
             "triangles_kept": result.kept,
             "mean_perimeter_m": result.mean_perimeter_m,
+            "segments": result.planes.segments,
+            "segments_with_points": result.planes.segments_with_points,
+            "planes": result.planes.planes,
             "dense_points": result.samples.iter().find(|(m, _)| *m == params.method).map_or(0, |(_, s)| s.len()),
             "seconds": started.elapsed().as_secs_f64(),
         }));
@@ -251,6 +296,7 @@ struct ImageResult {
     triangulated: usize,
     kept: usize,
     mean_perimeter_m: f64,
+    planes: ray_plane::RayPlaneReport,
     samples: Vec<(Method, Vec<interpolate::Sample>)>,
 }
 
@@ -278,13 +324,34 @@ fn upsample_image(station: &Station, image: &StationImage, params: &Params, meth
     let visible_count = visible.len();
     let mesh = triangles::image_mesh(pixels, visible, params.max_perimeter_ratio);
     let view = View { camera: &image.camera, width, height, step: params.pixel_step };
-    let samples = methods.iter().map(|m| (*m, interpolate(&mesh, view, *m))).collect();
+    let mut planes = ray_plane::RayPlaneReport::default();
+    let samples = methods
+        .iter()
+        .map(|m| {
+            let samples = match m {
+                Method::RayTriangle => interpolate(&mesh, view, TriangleRule::RayTriangle),
+                Method::Nearest => interpolate(&mesh, view, TriangleRule::NearestCorner),
+                Method::RayPlane => match image.pixels.as_deref() {
+                    Some(picture) => {
+                        let segments = segment::segment(picture, params.segmentation());
+                        let (samples, report) =
+                            ray_plane::interpolate(&segments, &mesh.pixels, &mesh.points, view, Default::default());
+                        planes = report;
+                        samples
+                    }
+                    None => Vec::new(),
+                },
+            };
+            (*m, samples)
+        })
+        .collect();
     ImageResult {
         in_view,
         visible: visible_count,
         triangulated: mesh.triangulated,
         kept: mesh.corners.len(),
         mean_perimeter_m: mesh.mean_perimeter_m,
+        planes,
         samples,
     }
 }

@@ -31,7 +31,13 @@ impl NearestStats {
         let mut sorted = distances.to_vec();
         let mid = sorted.len() / 2;
         let (_, median, _) = sorted.select_nth_unstable_by(mid, f64::total_cmp);
-        Some(NearestStats { points: distances.len(), mean_m: mean, sigma_m: variance.sqrt(), beyond, median_m: *median })
+        Some(NearestStats {
+            points: distances.len(),
+            mean_m: mean,
+            sigma_m: variance.sqrt(),
+            beyond,
+            median_m: *median,
+        })
     }
 }
 

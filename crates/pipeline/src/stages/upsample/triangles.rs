@@ -51,7 +51,8 @@ pub fn image_mesh(pixels: Vec<[f64; 2]>, points: Vec<Point3>, max_perimeter_rati
     };
     let perimeters: Vec<f64> = all.iter().map(|&[a, b, c]| distance(a, b) + distance(b, c) + distance(c, a)).collect();
     let mean = perimeters.iter().sum::<f64>() / perimeters.len().max(1) as f64;
-    let corners = all.iter().zip(&perimeters).filter(|(_, p)| **p <= max_perimeter_ratio * mean).map(|(t, _)| *t).collect();
+    let corners =
+        all.iter().zip(&perimeters).filter(|(_, p)| **p <= max_perimeter_ratio * mean).map(|(t, _)| *t).collect();
     ImageMesh { pixels, points, corners, triangulated: all.len(), mean_perimeter_m: mean }
 }
 
