@@ -90,3 +90,53 @@ fn the_sample_panoramas_upsample_onto_the_true_surface() {
     assert_eq!(report.extra["images"].as_array().map(Vec::len), Some(2), "both panoramas");
     assert_eq!(Method::ALL.len() + 1, report.extra["against_surface"].as_array().map_or(0, Vec::len));
 }
+
+/// §3.1: a camera turned by up to 1° (and shifted 5 cm) is turned back towards the calibration by
+/// maximising the mutual information between the reflectance and the photo's grey levels.
+#[test]
+fn mutual_information_turns_a_misaligned_camera_back() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let archive = tmp.path().join("kitti.zip");
+    kitti_archive(&archive, 1);
+    let survey = load(&archive);
+    let calibrated = survey.stations[0].images[0].pose.clone();
+    for (axis, deg, shift) in [
+        ([0.0, 1.0, 0.0], 0.0, 0.0),
+        ([0.0, 1.0, 0.0], 1.0, 0.0),
+        ([1.0, 0.0, 0.0], 0.7, 0.05),
+        ([0.0, 0.0, 1.0], 1.0, 0.05),
+    ] {
+        let half = (deg as f64).to_radians() / 2.0;
+        let turn = scanforge_geom::Pose::from_translation_wxyz(
+            [shift, 0.0, 0.0],
+            [half.cos(), axis[0] * half.sin(), axis[1] * half.sin(), axis[2] * half.sin()],
+        )
+        .expect("unit");
+        let mut moved = survey.clone();
+        moved.stations[0].images[0].pose = calibrated.compose(&turn);
+        let params = upsample::Params { register: true, compare: false, ..Default::default() };
+        let (_, report) = run(&moved, &params);
+        let reg = &report.extra["images"][0]["registration"];
+        let pose = &reg["camera_pose"];
+        let t: Vec<f64> = pose["translation"].as_array().expect("t").iter().filter_map(|v| v.as_f64()).collect();
+        let q: Vec<f64> = pose["rotation_wxyz"].as_array().expect("q").iter().filter_map(|v| v.as_f64()).collect();
+        let refined =
+            scanforge_geom::Pose::from_translation_wxyz([t[0], t[1], t[2]], [q[0], q[1], q[2], q[3]]).expect("pose");
+        let before = moved.stations[0].images[0].pose.rotation_error_deg(&calibrated);
+        let after = refined.rotation_error_deg(&calibrated);
+        let moved_m = refined.translation_error(&calibrated);
+        eprintln!(
+            "{axis:?} {deg}° {shift} m: MI {} → {}, rotation error {before:.3}° → {after:.3}°, translation {moved_m:.3} m",
+            reg["mi_before"], reg["mi_after"]
+        );
+        // Measured on this one frame (reflectance against grey): from the calibration the optimum
+        // sits 0.19° / 2 cm away; from 0.7–1° off the rotation error falls to 0.34–0.66°.
+        if deg == 0.0 {
+            assert!(after < 0.3 && moved_m < 0.05, "{after}° {moved_m} m from the calibration");
+        } else {
+            let (mi_before, mi_after) = (reg["mi_before"].as_f64().expect("MI"), reg["mi_after"].as_f64().expect("MI"));
+            assert!(mi_after > 1.15 * mi_before, "MI {mi_before} → {mi_after}");
+            assert!(after < 0.85 * before, "rotation error {before}° → {after}°");
+        }
+    }
+}

@@ -11,11 +11,13 @@
 //! Every dense point carries its nearest-neighbour confidence (B6): the distance to the nearest
 //! real measurement of the survey. When the archive holds real points held out of the input
 //! (`ground_truth.points`), every method is also scored against them (`score.rs`, Table 1),
-//! beside the plain nearest-corner baseline; with a reference surface, against that too. Not yet
-//! here: the mutual-information refinement of the image pose (§3.1).
+//! beside the plain nearest-corner baseline; with a reference surface, against that too. With
+//! `register` on, each camera's pose is first refined by mutual information (§3.1,
+//! `registration.rs`).
 
 mod interpolate;
 mod ray_plane;
+mod registration;
 mod score;
 mod segment;
 mod triangles;
@@ -66,6 +68,10 @@ pub struct Params {
     pub enabled: bool,
     /// The method whose points become the dense cloud.
     pub method: Method,
+    /// Refine each camera's pose first by maximising the mutual information between the image and
+    /// the LiDAR intensity (§3.1); the report gives the information before and after and how far
+    /// the pose moved.
+    pub register: bool,
     /// Use only the points the camera sees (§3.4); off, every projected point is triangulated.
     pub visibility: bool,
     /// QSC levels of the coarse and fine depth maps (the paper: 5 and 8).
@@ -94,6 +100,7 @@ impl Default for Params {
         Params {
             enabled: true,
             method: Method::RayTriangle,
+            register: false,
             visibility: true,
             low_level: 5,
             high_level: 8,
@@ -196,7 +203,7 @@ pub fn run(
         }
         let started = Instant::now();
         let result = upsample_image(station, image, params, &methods);
-        let world = station.pose.compose(&image.pose);
+        let world = station.pose.compose(&result.camera_to_sensor);
         for (method, samples) in &result.samples {
             let positions = samples.iter().map(|s| world.apply(&s.point));
             if *method == params.method {
@@ -225,6 +232,15 @@ pub fn run(
             "segments": result.planes.segments,
             "segments_with_points": result.planes.segments_with_points,
             "planes": result.planes.planes,
+            "registration": result.refinement.as_ref().map(|r| {
+                let mut value = to_value(r);
+                // The refined camera → sensor pose, in the manifest's form, to keep for the next upload.
+                value["camera_pose"] = serde_json::json!({
+                    "translation": result.camera_to_sensor.translation(),
+                    "rotation_wxyz": result.camera_to_sensor.rotation_wxyz(),
+                });
+                value
+            }),
             "dense_points": result.samples.iter().find(|(m, _)| *m == params.method).map_or(0, |(_, s)| s.len()),
             "seconds": started.elapsed().as_secs_f64(),
         }));
@@ -297,13 +313,35 @@ struct ImageResult {
     kept: usize,
     mean_perimeter_m: f64,
     planes: ray_plane::RayPlaneReport,
+    /// The MI refinement, when it ran, and the camera pose used (refined or as given).
+    refinement: Option<registration::Refinement>,
+    camera_to_sensor: scanforge_geom::Pose,
     samples: Vec<(Method, Vec<interpolate::Sample>)>,
 }
 
 fn upsample_image(station: &Station, image: &StationImage, params: &Params, methods: &[Method]) -> ImageResult {
     let (width, height) = image.pixels.as_deref().map_or((0, 0), |p| (p.width, p.height));
-    let to_camera = image.pose.inverse();
-    let points: Vec<Point3> = station.cloud.positions.iter().map(|p| to_camera.apply(p)).collect();
+    let mut to_camera = image.pose.inverse();
+    let mut points: Vec<Point3> = station.cloud.positions.iter().map(|p| to_camera.apply(p)).collect();
+    let refinement = match (params.register, image.pixels.as_deref()) {
+        (true, Some(picture)) => {
+            let (values, kind): (Vec<f64>, _) = match &station.cloud.intensity {
+                Some(i) => (i.iter().map(|v| *v as f64).collect(), "intensity"),
+                None => (points.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).collect(), "range"),
+            };
+            let grey = registration::Grey::of(picture);
+            let scan = registration::Scan { points: &points, values: &values };
+            let mut ranges: Vec<f64> =
+                points.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).collect();
+            let mid = ranges.len() / 2;
+            let step_m = 0.01 * ranges.select_nth_unstable_by(mid, f64::total_cmp).1.max(0.1);
+            let found = registration::refine(&scan, &image.camera, &grey, 0.5, step_m, kind);
+            to_camera = found.correction.compose(&to_camera);
+            points = station.cloud.positions.iter().map(|p| to_camera.apply(p)).collect();
+            Some(found)
+        }
+        _ => None,
+    };
     let seen = match (params.visibility, Qsc::new(params.low_level), Qsc::new(params.high_level)) {
         (true, Some(low), Some(high)) => {
             visibility::visible(&points, low, high, params.proximal_share, params.visibility_k)
@@ -352,6 +390,8 @@ fn upsample_image(station: &Station, image: &StationImage, params: &Params, meth
         kept: mesh.corners.len(),
         mean_perimeter_m: mesh.mean_perimeter_m,
         planes,
+        refinement,
+        camera_to_sensor: to_camera.inverse(),
         samples,
     }
 }
