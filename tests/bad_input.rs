@@ -230,5 +230,24 @@ fn bad_archives_are_refused_with_a_named_problem_and_nothing_is_stored() {
     let error = job["error"].as_str().unwrap_or_default();
     assert!(error.contains("scans/a.ply") && error.contains("NaN"), "{error}");
     assert_eq!(job["attempt"], 1, "bad data is not retried");
+
+    // A photo cut short after its header passes the upload check; the job still succeeds with the
+    // geometry, and says which image was not upsampled and why.
+    let png = std::fs::read(data_dir().join("kitti/000000/image_2.png")).expect("png");
+    let path = tmp.path().join("cut-photo.zip");
+    let stations = r#"{"id": "a", "cloud": "scans/a.ply", "images": [{"file": "cam/a.png", "camera": {"model": "equirectangular"}}]}"#;
+    zip_of(
+        &path,
+        &[("manifest.json", manifest(stations).as_bytes()), ("scans/a.ply", CLOUD), ("cam/a.png", &png[..4096])],
+    );
+    let (status, job) = upload(&server, &path, None);
+    assert_eq!(status, 202, "{job}");
+    let id = job["id"].as_str().expect("id").to_string();
+    let job = wait_for_job(&server, &id, Duration::from_secs(60));
+    assert_eq!(job["state"], "succeeded", "{job}");
+    let metrics: serde_json::Value =
+        client().get(server.url(&format!("/api/v1/jobs/{id}/metrics"))).send().expect("metrics").json().expect("json");
+    let warnings = metrics["warnings"].to_string();
+    assert!(warnings.contains("cam/a.png") && warnings.contains("not upsampled"), "{warnings}");
     server.stop();
 }

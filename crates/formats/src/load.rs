@@ -25,6 +25,8 @@ pub struct LoadReport {
     pub dropped_non_finite: Vec<(String, usize)>,
     /// Points each cloud header declares, per station id (what `Validate` can know).
     pub declared_points: Vec<(String, u64)>,
+    /// Images whose pixels did not decode (`WithImages`), with why: they are not upsampled.
+    pub unreadable_images: Vec<(String, String)>,
 }
 
 /// Reads (or, with `LoadMode::Validate`, checks) a scan archive. Every problem found is listed.
@@ -65,10 +67,12 @@ pub fn load_survey(path: &Path, limits: &Limits, mode: LoadMode) -> Result<(Surv
             let camera_pose = resolve_pose(image.pose.as_ref(), scale, &format!("{image_at}.pose"), &mut problems);
             let pixels = match mode {
                 LoadMode::WithImages if archive.contains(&image.file) => {
+                    // A photo that does not decode costs its upsampling, not the survey's geometry.
                     match archive.read(&image.file).and_then(|bytes| crate::images::decode_rgb(&bytes)) {
                         Ok(rgb) => Some(std::sync::Arc::new(rgb)),
+                        Err(e @ FormatError::Io { .. }) => return Err(e),
                         Err(e) => {
-                            problems.extend(e.in_file(&image.file).problems());
+                            report.unreadable_images.push((image.file.clone(), e.to_string()));
                             None
                         }
                     }

@@ -91,6 +91,9 @@ pub struct Params {
     pub segment_min_pixels: usize,
     /// Interpolate every n-th pixel in each direction (1: every pixel).
     pub pixel_step: u32,
+    /// Above this many pixels per image, the pixel step grows so that about this many are
+    /// interpolated (a 64-megapixel panorama would otherwise make 64 M points).
+    pub max_pixels_per_image: u64,
     /// With held-out points in the ground truth, also score the other methods against them.
     pub compare: bool,
 }
@@ -110,6 +113,7 @@ impl Default for Params {
             segment_scale: 500.0,
             segment_min_pixels: 100,
             pixel_step: 1,
+            max_pixels_per_image: 8_000_000,
             compare: true,
         }
     }
@@ -138,6 +142,9 @@ impl Params {
         }
         if !(self.segment_scale.is_finite() && self.segment_scale > 0.0) {
             return bad("segment_scale", self.segment_scale.to_string(), "a positive number");
+        }
+        if self.max_pixels_per_image < 1000 {
+            return bad("max_pixels_per_image", self.max_pixels_per_image.to_string(), "at least 1000");
         }
         if self.pixel_step == 0 || self.pixel_step > 64 {
             return bad("pixel_step", self.pixel_step.to_string(), "1–64");
@@ -224,6 +231,11 @@ pub fn run(
             "station": station.id,
             "file": image.file,
             "camera": image.camera.kind(),
+            "pixel_step": pixel_step(
+                image.pixels.as_deref().map_or(0, |p| p.width),
+                image.pixels.as_deref().map_or(0, |p| p.height),
+                params
+            ),
             "points_in_view": result.in_view.len(),
             "visible": result.visible,
             "triangles": result.triangulated,
@@ -305,6 +317,14 @@ fn unusable(image: &StationImage) -> Option<String> {
     }
 }
 
+/// The pixel step for a `width × height` picture: the configured one, or more so that at most
+/// `max_pixels_per_image` pixels are interpolated.
+fn pixel_step(width: u32, height: u32, params: &Params) -> u32 {
+    let pixels = width as f64 * height as f64;
+    let needed = (pixels / params.max_pixels_per_image as f64).sqrt().ceil() as u32;
+    params.pixel_step.max(needed).max(1)
+}
+
 struct ImageResult {
     /// Camera-frame points that project into the picture.
     in_view: Vec<Point3>,
@@ -361,7 +381,7 @@ fn upsample_image(station: &Station, image: &StationImage, params: &Params, meth
     }
     let visible_count = visible.len();
     let mesh = triangles::image_mesh(pixels, visible, params.max_perimeter_ratio);
-    let view = View { camera: &image.camera, width, height, step: params.pixel_step };
+    let view = View { camera: &image.camera, width, height, step: pixel_step(width, height, params) };
     let mut planes = ray_plane::RayPlaneReport::default();
     let samples = methods
         .iter()
@@ -393,5 +413,32 @@ fn upsample_image(station: &Station, image: &StationImage, params: &Params, meth
         refinement,
         camera_to_sensor: to_camera.inverse(),
         samples,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_huge_panorama_gets_a_coarser_pixel_step() {
+        let params = Params::default();
+        assert_eq!(pixel_step(1224, 370, &params), 1);
+        // 33.5 M pixels against 8 M: every third pixel each way (3.7 M).
+        assert_eq!(pixel_step(8192, 4096, &params), 3);
+        assert_eq!(pixel_step(8192, 4096, &Params { pixel_step: 5, ..params }), 5);
+    }
+
+    #[test]
+    fn bad_parameters_are_named() {
+        for (params, key) in [
+            (Params { low_level: 9, high_level: 8, ..Default::default() }, "low_level"),
+            (Params { proximal_share: 1.0, ..Default::default() }, "proximal_share"),
+            (Params { pixel_step: 0, ..Default::default() }, "pixel_step"),
+            (Params { max_perimeter_ratio: f64::NAN, ..Default::default() }, "max_perimeter_ratio"),
+        ] {
+            let err = params.validate().expect_err("must be refused").to_string();
+            assert!(err.contains(key), "{err}");
+        }
     }
 }
