@@ -140,3 +140,25 @@ fn mutual_information_turns_a_misaligned_camera_back() {
         }
     }
 }
+
+#[test]
+fn the_simulated_office_panoramas_upsample_without_far_outliers() {
+    // In a panorama a triangle's edges curve, so some pixel rays miss their 3-D triangle and met its
+    // plane metres away (0.42 % of RT's points beyond 0.2 m here before the corner-range test).
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let archive = tmp.path().join("office.zip");
+    let sim = std::process::Command::new(BIN)
+        .args(["simulate", "--scene", "office", "--points-per-station", "20000", "--panoramas", "256x128", "--out"])
+        .arg(&archive)
+        .output()
+        .expect("simulate");
+    assert!(sim.status.success(), "{}", String::from_utf8_lossy(&sim.stderr));
+    let survey = load(&archive);
+    let (_, report) = run(&survey, &upsample::Params::default());
+    eprintln!("office: {}", report.extra["against_surface"]);
+    let rt = row(&report, "against_surface", "ray_triangle");
+    assert_eq!(rt["beyond"][0].as_f64(), Some(0.0), "{rt}");
+    // Measured 1.5 mm mean against the scanner's own 1.8 mm (3 mm noise, 1 σ).
+    assert!(mean(&report, "against_surface", "ray_triangle") < mean(&report, "against_surface", "input"));
+    assert!(mean(&report, "against_surface", "nearest") > 2.0 * mean(&report, "against_surface", "ray_triangle"));
+}

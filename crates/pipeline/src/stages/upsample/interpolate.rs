@@ -62,6 +62,7 @@ fn triangle_samples(mesh: &ImageMesh, corners: &[u32; 3], view: View<'_>, method
     let (y0, y1) = (first(a[1].min(b[1]).min(c[1])), a[1].max(b[1]).max(c[1]).min(view.height as f64 - 0.5));
     let [pa, pb, pc] = corners.map(|k| mesh.points[k as usize]);
     let normal = cross(sub(pb, pa), sub(pc, pa));
+    let ranges = [norm(pa), norm(pb), norm(pc)];
     let mut out = Vec::new();
     let mut y = y0;
     while (y as f64 + 0.5) <= y1 {
@@ -73,7 +74,9 @@ fn triangle_samples(mesh: &ImageMesh, corners: &[u32; 3], view: View<'_>, method
             if wa >= 0.0 && wb >= 0.0 && wc >= 0.0 {
                 if let Some(ray) = view.camera.ray(p, view.width, view.height) {
                     let point = match method {
-                        TriangleRule::RayTriangle => intersect_plane(ray, pa, normal),
+                        TriangleRule::RayTriangle => {
+                            intersect_plane(ray, pa, normal).filter(|p| within_corner_ranges(norm(*p), ranges))
+                        }
                         TriangleRule::NearestCorner => {
                             let nearest = if wa >= wb && wa >= wc {
                                 pa
@@ -95,6 +98,14 @@ fn triangle_samples(mesh: &ImageMesh, corners: &[u32; 3], view: View<'_>, method
         y += view.step.max(1);
     }
     out
+}
+
+/// Whether an intersection's range lies within 10 % of its triangle's corner ranges. In a
+/// panorama a triangle's edges are curves, so a pixel inside the image triangle can miss the 3-D
+/// one; near edge-on its plane is then met far away, and such points are dropped.
+fn within_corner_ranges(range: f64, corners: [f64; 3]) -> bool {
+    let (lo, hi) = (corners[0].min(corners[1]).min(corners[2]), corners[0].max(corners[1]).max(corners[2]));
+    range >= 0.9 * lo && range <= 1.1 * hi
 }
 
 /// Where the ray from the origin along `ray` meets the plane through `on` with `normal`; `None`
