@@ -255,6 +255,7 @@ pub fn run(
             }),
             "dense_points": result.samples.iter().find(|(m, _)| *m == params.method).map_or(0, |(_, s)| s.len()),
             "seconds": started.elapsed().as_secs_f64(),
+            "step_seconds": result.timings,
         }));
         progress.fraction((k + 1) as f64 / usable.len() as f64 * 0.8);
     }
@@ -263,7 +264,9 @@ pub fn run(
     // B6's nearest-neighbour confidence: the distance to the nearest real measurement.
     let real: Vec<Point3> =
         survey.stations.iter().flat_map(|s| s.cloud.positions.iter().map(move |p| s.pose.apply(p))).collect();
+    let started = Instant::now();
     let confidence = NearestPoints::new(&real).distances(&dense.positions);
+    report.set("confidence_seconds", started.elapsed().as_secs_f64());
     report.set("confidence", to_value(NearestStats::of(&confidence)));
     report.set("confidence_histogram", to_value(Histogram::of(&confidence, 40)));
     dense.extras.push((CONFIDENCE.to_string(), confidence.iter().map(|d| *d as f32).collect()));
@@ -335,6 +338,8 @@ struct ImageResult {
     planes: ray_plane::RayPlaneReport,
     /// The MI refinement, when it ran, and the camera pose used (refined or as given).
     refinement: Option<registration::Refinement>,
+    /// Seconds per step: registration, visibility, triangulation, then each method.
+    timings: serde_json::Map<String, serde_json::Value>,
     camera_to_sensor: scanforge_geom::Pose,
     samples: Vec<(Method, Vec<interpolate::Sample>)>,
 }
@@ -362,6 +367,13 @@ fn upsample_image(station: &Station, image: &StationImage, params: &Params, meth
         }
         _ => None,
     };
+    let mut timings = serde_json::Map::new();
+    let mut clock = Instant::now();
+    let mut lap = |name: &str, timings: &mut serde_json::Map<String, serde_json::Value>| {
+        timings.insert(name.to_string(), clock.elapsed().as_secs_f64().into());
+        clock = Instant::now();
+    };
+    lap("registration", &mut timings);
     let seen = match (params.visibility, Qsc::new(params.low_level), Qsc::new(params.high_level)) {
         (true, Some(low), Some(high)) => {
             visibility::visible(&points, low, high, params.proximal_share, params.visibility_k)
@@ -380,7 +392,9 @@ fn upsample_image(station: &Station, image: &StationImage, params: &Params, meth
         }
     }
     let visible_count = visible.len();
+    lap("visibility", &mut timings);
     let mesh = triangles::image_mesh(pixels, visible, params.max_perimeter_ratio);
+    lap("triangulation", &mut timings);
     let view = View { camera: &image.camera, width, height, step: pixel_step(width, height, params) };
     let mut planes = ray_plane::RayPlaneReport::default();
     let samples = methods
@@ -400,6 +414,7 @@ fn upsample_image(station: &Station, image: &StationImage, params: &Params, meth
                     None => Vec::new(),
                 },
             };
+            lap(m.name(), &mut timings);
             (*m, samples)
         })
         .collect();
@@ -411,6 +426,7 @@ fn upsample_image(station: &Station, image: &StationImage, params: &Params, meth
         mean_perimeter_m: mesh.mean_perimeter_m,
         planes,
         refinement,
+        timings,
         camera_to_sensor: to_camera.inverse(),
         samples,
     }
