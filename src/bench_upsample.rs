@@ -48,6 +48,7 @@ pub fn bench_upsample(archive: &Path, repeat: usize, params: Option<&str>) -> Re
         "input_points": survey.point_count(),
         "timings": rows,
         "held_out": report.extra.get("held_out"),
+        "held_out_to_dense": report.extra.get("held_out_to_dense"),
         "against_surface": report.extra.get("against_surface"),
         "confidence": report.extra.get("confidence"),
     });

@@ -63,6 +63,20 @@ fn kitti_ray_triangle_beats_the_baseline_and_visibility_helps() {
     // A street is not all planes: there, ray-triangle beats ray-plane, as the paper found when
     // "the planar structure assumption is violated" (measured 0.095 against 0.151 m).
     assert!(mean(&report, "held_out", "ray_plane") > 1.2 * mean(&report, "held_out", "ray_triangle"));
+    // The paper's mean-perimeter rule buys that accuracy with gaps: allowing triangles up to 4× the
+    // mean fills them (held-out → dense mean measured 0.466 → 0.249 m) at a cost in accuracy
+    // (0.095 → 0.158 m).
+    let (_, loose) = run(&survey, &upsample::Params { max_perimeter_ratio: 4.0, ..Default::default() });
+    let gaps = |r: &StageReport| {
+        r.extra["held_out_to_dense"]
+            .as_array()
+            .and_then(|rows| rows.iter().find(|r| r["method"] == "ray_triangle"))
+            .expect("row")["mean_m"]
+            .as_f64()
+            .expect("mean")
+    };
+    assert!(gaps(&loose) < 0.7 * gaps(&report), "{} vs {}", gaps(&loose), gaps(&report));
+    assert!(mean(&loose, "held_out", "ray_triangle") > 1.3 * mean(&report, "held_out", "ray_triangle"));
     // Without the visibility test, points seen through gaps are triangulated too: worse.
     let (_, blind) = run(&survey, &upsample::Params { visibility: false, ..Default::default() });
     assert!(mean(&blind, "held_out", "ray_triangle") > 1.1 * mean(&report, "held_out", "ray_triangle"));

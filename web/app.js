@@ -198,6 +198,9 @@ function stagePlots(stages) {
     if (Array.isArray(s.held_out) && s.held_out.length) {
       out.push(el("h3", {}, `Against the held-out points (${s.name}, Wang et al. Table 1)`), nearestTable(s.held_out));
     }
+    if (Array.isArray(s.held_out_to_dense) && s.held_out_to_dense.length) {
+      out.push(el("h3", {}, `From each held-out point in view to the nearest point of each method (${s.name}: what a method leaves empty)`), nearestTable(s.held_out_to_dense));
+    }
     if (Array.isArray(s.against_surface) && s.against_surface.length) {
       out.push(el("h3", {}, `Against the reference surface (${s.name})`), nearestTable(s.against_surface));
     }

@@ -54,8 +54,8 @@ pub fn stages() -> Vec<StageInfo> {
         },
         StageInfo {
             name: upsample::NAME,
-            summary: "Upsampling with the station photos: the points each camera sees (QSC depth maps), triangulated in the image; every pixel inside a kept triangle becomes a point where its ray meets the triangle, coloured by the pixel and carrying its distance to the nearest real measurement; scored against held-out real points beside a nearest-neighbour baseline.",
-            source: "Wang et al. §3.2–3.5 and §4 (Table 1)",
+            summary: "Upsampling with the station photos: optionally the camera pose refined by mutual information; the points each camera sees (QSC depth maps); then every pixel inside a kept Delaunay triangle of their projections meets that triangle (ray-triangle), or every pixel of an image segment meets the segment's RANSAC plane (ray-plane); coloured by the pixel, each point carrying its distance to the nearest real measurement; scored against held-out real points or the true surface beside a nearest-neighbour baseline.",
+            source: "Wang et al. §3.1–3.5 and §4 (Table 1)",
             config_key: Some("upsample"),
             defaults: serde_json::to_value(upsample::Params::default()).unwrap_or_default(),
             schema: serde_json::to_value(upsample::Params::schema()).unwrap_or_default(),

@@ -204,6 +204,7 @@ pub fn run(
     let mut dense = PointCloud { colors: Some(Vec::new()), ..Default::default() };
     let mut others: Vec<(Method, Vec<Point3>)> = methods.iter().map(|m| (*m, Vec::new())).collect();
     let mut input_in_view: Vec<Point3> = Vec::new();
+    let mut held_in_view: Vec<Point3> = Vec::new();
     for (k, (station, image)) in usable.iter().enumerate() {
         if progress.cancelled() {
             return Err(PipelineError::Cancelled { stage: NAME });
@@ -227,6 +228,14 @@ pub fn run(
             }
         }
         input_in_view.extend(result.in_view.iter().map(|p| world.apply(p)));
+        if let (Some(held_out), Some(pixels)) = (held_out, image.pixels.as_deref()) {
+            let to_camera = world.inverse();
+            held_in_view.extend(
+                held_out
+                    .iter()
+                    .filter(|p| image.camera.project(&to_camera.apply(p), pixels.width, pixels.height).is_some()),
+            );
+        }
         per_image.push(serde_json::json!({
             "station": station.id,
             "file": image.file,
@@ -271,37 +280,23 @@ pub fn run(
     report.set("confidence_histogram", to_value(Histogram::of(&confidence, 40)));
     dense.extras.push((CONFIDENCE.to_string(), confidence.iter().map(|d| *d as f32).collect()));
 
-    // With a reference surface, each method's distances to it (the simulator knows the truth).
+    // Every method scored against the truth the archive carries, with the real input for scale.
+    let mut sets: Vec<(&str, &[Point3])> = others.iter().map(|(m, p)| (m.name(), &p[..])).collect();
+    sets.push(("input", &input_in_view));
     if let Some(mesh) = survey.ground_truth.mesh.as_ref().filter(|m| !m.faces.is_empty() && params.compare) {
         let surface = scanforge_geom::NearestSurface::new(mesh);
-        let rows: Vec<serde_json::Value> = others
-            .iter()
-            .map(|(method, points)| row(method.name(), NearestStats::of(&surface.distances(points))))
-            .chain(std::iter::once(row("input", NearestStats::of(&surface.distances(&input_in_view)))))
-            .collect();
-        report.set("against_surface", rows);
+        report.set("against_surface", score::rows(|p| surface.distances(p), &sets));
     }
     if let Some(held_out) = held_out {
         let reference = NearestPoints::new(held_out);
-        let mut rows: Vec<serde_json::Value> = others
-            .iter()
-            .map(|(method, points)| row(method.name(), NearestStats::of(&reference.distances(points))))
-            .collect();
-        // The sparse input itself, for scale: how far the kept real points lie from the held-out ones.
-        rows.push(row("input", NearestStats::of(&reference.distances(&input_in_view))));
-        report.set("held_out", rows);
+        report.set("held_out", score::rows(|p| reference.distances(p), &sets));
         report.set("held_out_points", held_out.len());
+        // The other way round: how far each held-out point in view is from the method's points
+        // (what a method leaves empty shows here, not in the rows above).
+        report.set("held_out_to_dense", score::reverse_rows(&held_in_view, &sets));
     }
     report.points_out = dense.len();
     Ok(Upsampled { dense })
-}
-
-fn row(method: &str, stats: Option<NearestStats>) -> serde_json::Value {
-    let mut value = to_value(stats);
-    if let Some(object) = value.as_object_mut() {
-        object.insert("method".into(), method.into());
-    }
-    value
 }
 
 fn to_value(v: impl Serialize) -> serde_json::Value {

@@ -2,6 +2,7 @@
 //! real point, summarised as the mean `m`, the standard deviation `σ`, and the shares farther than
 //! 0.2, 0.4, 0.6 and 0.8 m (the columns of their Table 1).
 
+use scanforge_geom::{NearestPoints, Point3};
 use serde::Serialize;
 
 /// The thresholds of the paper's Table 1, metres.
@@ -39,6 +40,28 @@ impl NearestStats {
             median_m: *median,
         })
     }
+}
+
+/// One row per named point set: its distances (by `distances`) summarised, with `method` set to
+/// the name.
+pub fn rows(distances: impl Fn(&[Point3]) -> Vec<f64>, sets: &[(&str, &[Point3])]) -> Vec<serde_json::Value> {
+    sets.iter().map(|(name, points)| row(name, NearestStats::of(&distances(points)))).collect()
+}
+
+/// One row per named point set: the distances from each of `reference` to the set's nearest point.
+pub fn reverse_rows(reference: &[Point3], sets: &[(&str, &[Point3])]) -> Vec<serde_json::Value> {
+    sets.iter()
+        .filter(|(_, points)| !points.is_empty())
+        .map(|(name, points)| row(name, NearestStats::of(&NearestPoints::new(points).distances(reference))))
+        .collect()
+}
+
+fn row(method: &str, stats: Option<NearestStats>) -> serde_json::Value {
+    let mut value = serde_json::to_value(stats).unwrap_or_default();
+    if let Some(object) = value.as_object_mut() {
+        object.insert("method".into(), method.into());
+    }
+    value
 }
 
 #[cfg(test)]
