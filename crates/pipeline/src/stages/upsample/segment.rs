@@ -7,6 +7,7 @@
 //! when the weight is at most both components' internal difference plus `scale / size`; components
 //! under `min_size` pixels are then merged into a neighbour.
 
+use rayon::prelude::*;
 use scanforge_geom::RgbImage;
 
 /// Segmentation options (the original paper's `σ`, `k` and `min`).
@@ -57,7 +58,7 @@ pub fn segment(image: &RgbImage, params: SegmentParams) -> Segments {
             }
         }
     }
-    edges.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    edges.par_sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
     let mut sets = DisjointSets::new(w * h);
     let mut threshold: Vec<f32> = vec![params.scale as f32; w * h];
     for &(weight, a, b) in &edges {
@@ -100,7 +101,7 @@ fn gaussian_blur(image: &RgbImage, sigma: f64) -> Vec<[f32; 3]> {
     let total: f32 = kernel.iter().sum();
     let pass = |src: &[[f32; 3]], horizontal: bool| -> Vec<[f32; 3]> {
         let mut out = vec![[0.0f32; 3]; w * h];
-        for y in 0..h {
+        out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
             for x in 0..w {
                 let mut acc = [0.0f32; 3];
                 for (k, weight) in kernel.iter().enumerate() {
@@ -115,9 +116,9 @@ fn gaussian_blur(image: &RgbImage, sigma: f64) -> Vec<[f32; 3]> {
                         acc[c] += weight * p[c];
                     }
                 }
-                out[y * w + x] = acc.map(|v| v / total);
+                row[x] = acc.map(|v| v / total);
             }
-        }
+        });
         out
     };
     pass(&pass(&src, true), false)
