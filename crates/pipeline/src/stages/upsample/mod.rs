@@ -175,22 +175,23 @@ pub fn run(
 ) -> Result<Upsampled, PipelineError> {
     report.points_in = survey.point_count();
     report.set("method", params.method.name());
-    let images: Vec<(&Station, &StationImage)> =
-        survey.stations.iter().flat_map(|s| s.images.iter().map(move |i| (s, i))).collect();
-    let mut skipped = Vec::new();
-    let usable: Vec<_> = images
-        .into_iter()
-        .filter(|(station, image)| match unusable(image) {
-            Some(reason) if params.enabled => {
-                skipped.push(serde_json::json!({"station": station.id, "file": image.file, "reason": reason}));
-                false
+    report.set("images", Vec::<serde_json::Value>::new());
+    if !params.enabled {
+        return Ok(Upsampled::default());
+    }
+    let (mut usable, mut skipped) = (Vec::new(), Vec::new());
+    for station in &survey.stations {
+        for image in &station.images {
+            match unusable(image) {
+                None => usable.push((station, image)),
+                Some(reason) => {
+                    skipped.push(serde_json::json!({"station": station.id, "file": image.file, "reason": reason}))
+                }
             }
-            _ => params.enabled,
-        })
-        .collect();
+        }
+    }
     report.set("skipped", skipped);
     if usable.is_empty() {
-        report.set("images", Vec::<serde_json::Value>::new());
         return Ok(Upsampled::default());
     }
 
