@@ -263,6 +263,7 @@ fn the_page_uploads_an_archive_sees_it_succeed_and_opens_its_viewer() {
     let result: serde_json::Value = serde_json::from_slice(&run.stdout).expect("the driver's JSON line");
     keep_screenshot(&shot);
     keep_screenshot(&shot.with_file_name("page-metrics.png"));
+    keep_screenshot(&shot.with_file_name("page-upsample.png"));
     assert_eq!(result["state"], "succeeded");
     let job = result["job"].as_str().expect("job id");
     assert_eq!(result["viewer_src"], format!("/viewer/{job}/"));

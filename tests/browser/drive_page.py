@@ -54,6 +54,10 @@ async def main(base, archive, out_png):
         await page.js("document.getElementById('detail-chart').scrollIntoView()")
         with open(out_png[:-4] + "-metrics.png", "wb") as f:
             f.write(await page.stable_screenshot())
+        # A third of the upsampling stage's figures (confidence histogram, Table 1 tables).
+        await page.js("document.querySelector('#detail-plots figure.confidence').previousElementSibling.scrollIntoView()")
+        with open(out_png[:-4] + "-upsample.png", "wb") as f:
+            f.write(await page.stable_screenshot())
         print(json.dumps({"job": job, "state": state, "viewer": rect, "viewer_src": src, "histogram": histogram, "removal_widths": removal,
                           "confidence": confidence, "surface_rows": surface_rows}), flush=True)
 
