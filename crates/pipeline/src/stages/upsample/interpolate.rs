@@ -32,6 +32,9 @@ pub struct View<'a> {
     pub height: u32,
     /// Interpolate every `step`-th pixel in each direction.
     pub step: u32,
+    /// A panorama's columns run on past its right edge onto its left (azimuth wraps): triangles
+    /// may reach beyond `width`, and their pixels are taken modulo `width`.
+    pub wraps: bool,
 }
 
 /// Every pixel centre (on the `step` grid) inside a kept triangle, once (the first triangle that
@@ -58,7 +61,8 @@ fn triangle_samples(mesh: &ImageMesh, corners: &[u32; 3], view: View<'_>, method
     }
     let step = view.step.max(1) as f64;
     let first = |lo: f64| ((lo - 0.5) / step).ceil().max(0.0) as u32 * view.step.max(1);
-    let (x0, x1) = (first(a[0].min(b[0]).min(c[0])), a[0].max(b[0]).max(c[0]).min(view.width as f64 - 0.5));
+    let right = if view.wraps { f64::INFINITY } else { view.width as f64 - 0.5 };
+    let (x0, x1) = (first(a[0].min(b[0]).min(c[0])), a[0].max(b[0]).max(c[0]).min(right));
     let (y0, y1) = (first(a[1].min(b[1]).min(c[1])), a[1].max(b[1]).max(c[1]).min(view.height as f64 - 0.5));
     let [pa, pb, pc] = corners.map(|k| mesh.points[k as usize]);
     let normal = cross(sub(pb, pa), sub(pc, pa));
@@ -89,7 +93,7 @@ fn triangle_samples(mesh: &ImageMesh, corners: &[u32; 3], view: View<'_>, method
                         }
                     };
                     if let Some(point) = point {
-                        out.push(Sample { pixel: [x, y], point });
+                        out.push(Sample { pixel: [x % view.width, y], point });
                     }
                 }
             }
@@ -173,7 +177,7 @@ mod tests {
             }
         }
         let mesh = image_mesh(pixels, points, 1.0);
-        let view = View { camera: &camera, width: 200, height: 200, step: 1 };
+        let view = View { camera: &camera, width: 200, height: 200, step: 1, wraps: false };
         let off_plane = |s: &Sample| (s.point[2] - 8.0 - 0.5 * s.point[0]).abs();
         let rt = interpolate(&mesh, view, TriangleRule::RayTriangle);
         // The far side's triangles are longer than the mean and dropped (the paper's rule), so

@@ -316,6 +316,18 @@ fn unusable(image: &StationImage) -> Option<String> {
     }
 }
 
+/// A panorama's azimuth wraps at its left and right edges, which a Delaunay triangulation of the
+/// image plane does not know: the points of the leftmost 5 % of columns are repeated one width to
+/// the right, so triangles bridge the seam (their pixels wrap back in `interpolate`).
+fn wrap_seam(pixels: &mut Vec<[f64; 2]>, points: &mut Vec<Point3>, width: u32) {
+    let margin = 0.05 * width as f64;
+    let repeated: Vec<usize> = (0..pixels.len()).filter(|&i| pixels[i][0] < margin).collect();
+    for i in repeated {
+        pixels.push([pixels[i][0] + width as f64, pixels[i][1]]);
+        points.push(points[i]);
+    }
+}
+
 /// The pixel step for a `width × height` picture: the configured one, or more so that at most
 /// `max_pixels_per_image` pixels are interpolated.
 fn pixel_step(width: u32, height: u32, params: &Params) -> u32 {
@@ -388,10 +400,14 @@ fn upsample_image(station: &Station, image: &StationImage, params: &Params, meth
         }
     }
     let visible_count = visible.len();
+    let wraps = matches!(image.camera, scanforge_geom::Camera::Equirectangular);
+    if wraps {
+        wrap_seam(&mut pixels, &mut visible, width);
+    }
     lap("visibility", &mut timings);
     let mesh = triangles::image_mesh(pixels, visible, params.max_perimeter_ratio);
     lap("triangulation", &mut timings);
-    let view = View { camera: &image.camera, width, height, step: pixel_step(width, height, params) };
+    let view = View { camera: &image.camera, width, height, step: pixel_step(width, height, params), wraps };
     let mut planes = ray_plane::RayPlaneReport::default();
     let samples = methods
         .iter()
@@ -439,6 +455,42 @@ mod tests {
         // 33.5 M pixels against 8 M: every third pixel each way (3.7 M).
         assert_eq!(pixel_step(8192, 4096, &params), 3);
         assert_eq!(pixel_step(8192, 4096, &Params { pixel_step: 5, ..params }), 5);
+    }
+
+    #[test]
+    fn a_panorama_is_filled_across_its_seam() {
+        // A cylinder wall 5 m round the camera, every 2° of azimuth and 5 cm of height.
+        let positions: Vec<Point3> = (0..180)
+            .flat_map(|a| {
+                let phi = (a as f64 * 2.0 + 1.0).to_radians();
+                (0..40).map(move |k| [5.0 * phi.cos(), 5.0 * phi.sin(), -1.0 + 0.05 * k as f64])
+            })
+            .collect();
+        let picture = scanforge_geom::RgbImage { width: 360, height: 180, pixels: vec![[90, 90, 90]; 360 * 180] };
+        let image = StationImage {
+            file: "pano.png".into(),
+            camera: scanforge_geom::Camera::Equirectangular,
+            pose: scanforge_geom::Pose::identity(),
+            pixels: Some(std::sync::Arc::new(picture)),
+        };
+        let station = Station {
+            id: "s".into(),
+            cloud: PointCloud::from_positions(positions),
+            pose: scanforge_geom::Pose::identity(),
+            images: vec![image.clone()],
+            metadata: Default::default(),
+        };
+        // Twice the mean perimeter: the wall's triangles are all alike, and the test is the seam.
+        let params = Params { max_perimeter_ratio: 2.0, ..Default::default() };
+        let result = upsample_image(&station, &image, &params, &[Method::RayTriangle]);
+        let samples = &result.samples[0].1;
+        let mut columns: Vec<u32> = samples.iter().map(|s| s.pixel[0]).collect();
+        columns.sort();
+        columns.dedup();
+        assert_eq!(columns.len(), 360, "every azimuth column has points, the seam's too");
+        // Each at the wall's 5 m from the axis.
+        let off = samples.iter().map(|s| (s.point[0].hypot(s.point[1]) - 5.0).abs()).fold(0.0, f64::max);
+        assert!(off < 0.01, "{off}");
     }
 
     #[test]
