@@ -58,7 +58,7 @@ pub fn segment(image: &RgbImage, params: SegmentParams) -> Segments {
             }
         }
     }
-    edges.par_sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let edges = sorted_by_weight(edges);
     let mut sets = DisjointSets::new(w * h);
     let mut threshold: Vec<f32> = vec![params.scale as f32; w * h];
     for &(weight, a, b) in &edges {
@@ -87,6 +87,31 @@ pub fn segment(image: &RgbImage, params: SegmentParams) -> Segments {
         })
         .collect();
     Segments { labels, count: count as usize }
+}
+
+/// The edges in increasing weight, by a counting sort on weights quantised to 1/4096 of a grey
+/// level (the weights are RGB distances, 0–442): linear time, where a comparison sort of the ~4
+/// edges per pixel was a third of the segmentation's time. It is stable, so equal weights keep
+/// pixel order; on the KITTI photo it gives the same segments as the comparison sort (at 1/64 it
+/// did not, and the ray-plane score moved by 20 %).
+fn sorted_by_weight(edges: Vec<(f32, u32, u32)>) -> Vec<(f32, u32, u32)> {
+    const STEPS: f32 = 4096.0;
+    let key = |w: f32| (w.max(0.0) * STEPS) as usize;
+    let buckets = edges.iter().map(|e| key(e.0)).max().map_or(1, |m| m + 1);
+    let mut start = vec![0usize; buckets + 1];
+    for e in &edges {
+        start[key(e.0) + 1] += 1;
+    }
+    for k in 0..buckets {
+        start[k + 1] += start[k];
+    }
+    let mut out = vec![(0.0f32, 0u32, 0u32); edges.len()];
+    for e in edges {
+        let k = key(e.0);
+        out[start[k]] = e;
+        start[k] += 1;
+    }
+    out
 }
 
 /// A separable Gaussian blur in f32 (radius 4σ, edges clamped).
