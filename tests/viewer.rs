@@ -134,6 +134,16 @@ fn a_kitti_job_shows_its_dense_cloud_coloured_by_confidence() {
             .expect("mean")
     };
     assert!(mean("ray_triangle") < 0.85 * mean("nearest"), "{}", stage["held_out"]);
+    // The dense cloud is downloadable as PLY and LAZ, each with every point.
+    for name in ["dense.ply", "dense.laz"] {
+        let bytes = client().get(server.url(&format!("/api/v1/jobs/{id}/artifacts/{name}"))).send().expect(name);
+        assert_eq!(bytes.status().as_u16(), 200, "{name}");
+        let path = tmp.path().join(name);
+        std::fs::write(&path, bytes.bytes().expect("body")).expect("write");
+        let inspect = Command::new(BIN).args(["inspect", "--json"]).arg(&path).output().expect("inspect");
+        let info: serde_json::Value = serde_json::from_slice(&inspect.stdout).expect("json");
+        assert_eq!(info["points"], stage["points_out"], "{name}: {info}");
+    }
     // The scene has the dense cloud as its own node, and the client renders it.
     let ws = server.url(&format!("/viewer/{id}")).replace("http://", "ws://");
     let out = tmp.path().join("dump.txt");

@@ -1,5 +1,5 @@
 //! One job from input file to artifacts: load the archive, run the pipeline, write `fused.ply`,
-//! `fused.laz`, `removed.ply` and `dense.ply` (when those stages produced points) and `metrics.json`. Blocking; the pool runs it on a blocking thread, the CLI directly.
+//! `fused.laz`, `removed.ply`, `dense.ply` and `dense.laz` (when those stages produced points) and `metrics.json`. Blocking; the pool runs it on a blocking thread, the CLI directly.
 
 use scanforge_formats::{FormatError, Limits, LoadMode, load_survey, ply};
 use scanforge_pipeline::{Metrics, PipelineConfig, PipelineError, Progress, StageReport};
@@ -82,6 +82,7 @@ pub fn run_archive(
     }
     if !output.dense.is_empty() {
         write_file(out_dir, "dense.ply", |w| ply::write_cloud(&output.dense, w))?;
+        write_laz(out_dir, "dense.laz", &output.dense)?;
     }
     let metrics = &mut output.metrics;
     metrics.stages.insert(0, load);
