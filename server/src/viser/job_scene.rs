@@ -431,3 +431,28 @@ fn load_artifact_clouds(
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn confidence_runs_from_dark_to_bright() {
+        let luma = |c: [u8; 3]| 0.299 * c[0] as f64 + 0.587 * c[1] as f64 + 0.114 * c[2] as f64;
+        let values: Vec<f32> = (0..100).map(|i| i as f32 * 0.01).collect();
+        let colors = confidence_colors(&values);
+        assert!(colors.windows(2).all(|w| luma(w[1]) >= luma(w[0]) - 1.0), "brighter as the distance grows");
+        assert!(luma(colors[0]) < 10.0 && luma(colors[99]) > 200.0, "{:?} … {:?}", colors[0], colors[99]);
+    }
+
+    #[test]
+    fn point_size_follows_the_spacing() {
+        let frame = Framing { origin: [0.0; 3], diagonal: 100.0 };
+        // A 1 cm grid in a 100 m scene: points of 1.5 × the spacing, floored at 1/5000 of the scene
+        // (2 cm), not the 0.29 m a size from the diagonal alone would give.
+        let grid: Vec<[f32; 3]> =
+            (0..10_000).map(|i| [(i % 100) as f32 * 0.01, (i / 100) as f32 * 0.01, 0.0]).collect();
+        assert!((frame.point_size(&grid) - 0.02).abs() < 0.006, "{}", frame.point_size(&grid));
+        assert!((frame.point_size(&grid[..3]) - 100.0 / 350.0).abs() < 1e-9, "too few points: the scene's size");
+    }
+}
