@@ -143,14 +143,18 @@ enum Command {
         tau_mm: f64,
     },
     /// A KITTI frame directory (`velodyne.bin`, `image_2.png`, `calib.txt`) as a scan archive;
-    /// with `--keep-every K > 1` only every K-th laser ring is the input and the others are the
-    /// held-out ground truth the upsampling is scored against (Wang et al. §4).
+    /// with `--keep-every K > 1` only every K-th laser ring is the input (or, with `--keep-share F`,
+    /// a random share of the points) and the others are the held-out ground truth the upsampling is
+    /// scored against (Wang et al. §4).
     Kitti {
         frame: PathBuf,
         #[arg(long)]
         out: PathBuf,
         #[arg(long, default_value_t = 4)]
         keep_every: u16,
+        /// Keep this random share of the points instead of whole rings (e.g. 0.1, the paper's 10 %).
+        #[arg(long, conflicts_with = "keep_every")]
+        keep_share: Option<f64>,
     },
     /// Write the built-in sample archive (a furnished room scanned from two stations).
     Sample {
@@ -353,8 +357,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench { what: BenchWhat::Upsample { archive, repeat, params } } => {
             bench_upsample::bench_upsample(&archive, repeat, params.as_deref())
         }
-        Command::Kitti { frame, out, keep_every } => {
-            let bytes = scanforge_formats::kitti_archive(&frame, keep_every)
+        Command::Kitti { frame, out, keep_every, keep_share } => {
+            let hold =
+                keep_share.map_or(scanforge_formats::Hold::EveryRing(keep_every), scanforge_formats::Hold::Share);
+            let bytes = scanforge_formats::kitti_archive(&frame, hold)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", frame.display()))?;
             std::fs::write(&out, bytes).with_context(|| format!("writing {}", out.display()))?;
             println!("{}", out.display());

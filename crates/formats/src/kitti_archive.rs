@@ -1,6 +1,6 @@
 //! A KITTI frame (`velodyne.bin`, `image_2.png`, `calib.txt`) as a scan archive, optionally with
-//! the upsampling paper's hold-out (Wang et al. §4): keep every k-th laser ring as the station's
-//! cloud and store the others as `ground_truth.points`, so the job scores each interpolated point
+//! the upsampling paper's hold-out (Wang et al. §4): keep every k-th laser ring (or a random share
+//! of the points) as the station's cloud and store the others as `ground_truth.points`, so the job scores each interpolated point
 //! by its distance to the nearest held-out real point.
 
 use crate::kitti::{KittiCalib, read_kitti};
@@ -9,10 +9,25 @@ use std::io::{Cursor, Write};
 use std::path::Path;
 use zip::write::SimpleFileOptions;
 
-/// The archive's bytes. `keep_every = 1` keeps every ring and writes no ground truth.
-pub fn kitti_archive(frame: &Path, keep_every: u16) -> Result<Vec<u8>, FormatError> {
-    if keep_every == 0 {
-        return Err(FormatError::invalid(Problem::new("keep every 0th ring: use 1 to keep them all")));
+/// Which points of the frame are the input; the others are held out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Hold {
+    /// Every k-th laser ring (the "16 of 64 beams" set-up; 1 keeps everything).
+    EveryRing(u16),
+    /// A seeded random share of the points (the paper's "10 % of the data").
+    Share(f64),
+}
+
+/// The archive's bytes. Keeping every ring (or a share of 1) writes no ground truth.
+pub fn kitti_archive(frame: &Path, hold: Hold) -> Result<Vec<u8>, FormatError> {
+    match hold {
+        Hold::EveryRing(0) => {
+            return Err(FormatError::invalid(Problem::new("keep every 0th ring: use 1 to keep them all")));
+        }
+        Hold::Share(f) if !(f > 0.0 && f <= 1.0) => {
+            return Err(FormatError::invalid(Problem::new(format!("keep a share of {f}: expected (0, 1]"))));
+        }
+        _ => {}
     }
     let read = |name: &str| {
         std::fs::read(frame.join(name))
@@ -26,7 +41,14 @@ pub fn kitti_archive(frame: &Path, keep_every: u16) -> Result<Vec<u8>, FormatErr
     let ring = cloud.ring.as_ref().ok_or_else(|| {
         FormatError::invalid(Problem::in_file("velodyne.bin", "the points are not stored ring by ring"))
     })?;
-    let (kept, held): (Vec<usize>, Vec<usize>) = (0..cloud.len()).partition(|&i| ring[i] % keep_every == 0);
+    let (kept, held): (Vec<usize>, Vec<usize>) = (0..cloud.len()).partition(|&i| match hold {
+        Hold::EveryRing(k) => ring[i] % k == 0,
+        Hold::Share(f) => scanforge_geom::unit_hash(i as u64) < f,
+    });
+    let what = match hold {
+        Hold::EveryRing(k) => format!("every {k} of 64 rings"),
+        Hold::Share(f) => format!("{:.1} % of the points", f * 100.0),
+    };
 
     let io = |e: std::io::Error| FormatError::io("writing the archive", e);
     let zip_err = |e: zip::result::ZipError| io(std::io::Error::other(e));
@@ -38,7 +60,7 @@ pub fn kitti_archive(frame: &Path, keep_every: u16) -> Result<Vec<u8>, FormatErr
     zip.write_all(&png).map_err(io)?;
     let mut manifest = serde_json::json!({
         "version": 1,
-        "name": format!("KITTI {}, every {keep_every} of 64 rings", frame.file_name().map(|n| n.to_string_lossy()).unwrap_or_default()),
+        "name": format!("KITTI {}, {what}", frame.file_name().map(|n| n.to_string_lossy()).unwrap_or_default()),
         "units": "m",
         "stations": [{
             "id": "velodyne",
@@ -58,4 +80,26 @@ pub fn kitti_archive(frame: &Path, keep_every: u16) -> Result<Vec<u8>, FormatErr
     zip.start_file("manifest.json", stored).map_err(zip_err)?;
     zip.write_all(manifest.to_string().as_bytes()).map_err(io)?;
     Ok(zip.finish().map_err(zip_err)?.into_inner())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{LoadMode, load_survey};
+
+    #[test]
+    fn a_share_or_every_kth_ring_is_kept_and_the_rest_held_out() {
+        let frame = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/kitti/000000");
+        let tmp = tempfile::tempdir().expect("tempdir");
+        for (hold, share) in [(Hold::Share(0.1), 0.1), (Hold::EveryRing(4), 0.25)] {
+            let path = tmp.path().join("k.zip");
+            std::fs::write(&path, kitti_archive(&frame, hold).expect("archive")).expect("write");
+            let (survey, _) = load_survey(&path, &Limits::default(), LoadMode::Full).expect("loads");
+            let (kept, held) = (survey.point_count(), survey.ground_truth.points.as_ref().map_or(0, Vec::len));
+            assert_eq!(kept + held, 115_384, "{hold:?}");
+            let measured = kept as f64 / 115_384.0;
+            assert!((measured - share).abs() < 0.02, "{hold:?}: kept {measured}");
+        }
+        assert!(kitti_archive(&frame, Hold::Share(1.5)).is_err() && kitti_archive(&frame, Hold::EveryRing(0)).is_err());
+    }
 }

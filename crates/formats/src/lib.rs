@@ -23,7 +23,7 @@ pub mod xyz;
 pub use archive::Archive;
 pub use detect::{CloudFormat, detect_cloud_format};
 pub use error::{FormatError, Problem};
-pub use kitti_archive::kitti_archive;
+pub use kitti_archive::{Hold, kitti_archive};
 pub use limits::Limits;
 pub use load::{LoadMode, LoadReport, load_survey, read_cloud_file};
 pub use manifest::{Manifest, Units};
