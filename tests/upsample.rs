@@ -49,7 +49,7 @@ fn kitti_ray_triangle_beats_the_baseline_and_visibility_helps() {
 
     // Every dense point has the colour of the pixel it reprojects into, and a confidence.
     let image = &survey.stations[0].images[0];
-    let pixels = image.pixels.as_deref().expect("decoded");
+    let pixels = image.pixels.as_ref().expect("deferred").get().expect("decodes");
     let to_camera = image.pose.inverse();
     let colors = out.dense.colors.as_ref().expect("coloured");
     for i in (0..out.dense.len()).step_by(997) {

@@ -86,9 +86,6 @@ pub fn run_archive(
     }
     let metrics = &mut output.metrics;
     metrics.stages.insert(0, load);
-    for (file, why) in &report.unreadable_images {
-        metrics.warnings.push(format!("image {file} was not upsampled: {why}"));
-    }
     for (station, n) in &report.dropped_non_finite {
         metrics.warnings.push(format!("station {station}: dropped {n} points with NaN or infinite coordinates"));
     }

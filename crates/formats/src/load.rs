@@ -3,8 +3,9 @@
 
 use crate::manifest::{Manifest, PoseEntry};
 use crate::{Archive, CloudFormat, FormatError, Limits, Problem, detect_cloud_format, ply};
-use scanforge_geom::{GroundTruth, Mesh, PointCloud, Pose, Station, StationImage, Survey};
+use scanforge_geom::{GroundTruth, Mesh, PixelSource, Pixels, PointCloud, Pose, Station, StationImage, Survey};
 use std::path::Path;
+use std::sync::Arc;
 
 /// How much of the archive to read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -25,8 +26,6 @@ pub struct LoadReport {
     pub dropped_non_finite: Vec<(String, usize)>,
     /// Points each cloud header declares, per station id (what `Validate` can know).
     pub declared_points: Vec<(String, u64)>,
-    /// Images whose pixels did not decode (`WithImages`), with why: they are not upsampled.
-    pub unreadable_images: Vec<(String, String)>,
 }
 
 /// Reads (or, with `LoadMode::Validate`, checks) a scan archive. Every problem found is listed.
@@ -66,16 +65,13 @@ pub fn load_survey(path: &Path, limits: &Limits, mode: LoadMode) -> Result<(Surv
             }
             let camera_pose = resolve_pose(image.pose.as_ref(), scale, &format!("{image_at}.pose"), &mut problems);
             let pixels = match mode {
+                // Decoded when the upsampling stage reaches the image, so one picture is in memory at a time.
                 LoadMode::WithImages if archive.contains(&image.file) => {
-                    // A photo that does not decode costs its upsampling, not the survey's geometry.
-                    match archive.read(&image.file).and_then(|bytes| crate::images::decode_rgb(&bytes)) {
-                        Ok(rgb) => Some(std::sync::Arc::new(rgb)),
-                        Err(e @ FormatError::Io { .. }) => return Err(e),
-                        Err(e) => {
-                            report.unreadable_images.push((image.file.clone(), e.to_string()));
-                            None
-                        }
-                    }
+                    Some(Pixels::Deferred(Arc::new(ArchiveImage {
+                        archive: path.to_path_buf(),
+                        name: image.file.clone(),
+                        limits: *limits,
+                    })))
                 }
                 _ => None,
             };
@@ -155,6 +151,21 @@ pub fn load_survey(path: &Path, limits: &Limits, mode: LoadMode) -> Result<(Surv
         return Err(FormatError::Invalid(problems));
     }
     Ok((Survey { name: manifest.name.clone(), stations, ground_truth }, report))
+}
+
+/// A photo inside an archive on disk, read and decoded on demand.
+struct ArchiveImage {
+    archive: std::path::PathBuf,
+    name: String,
+    limits: Limits,
+}
+
+impl PixelSource for ArchiveImage {
+    fn decode(&self) -> Result<scanforge_geom::RgbImage, String> {
+        let archive = Archive::open(&self.archive, &self.limits).map_err(|e| e.to_string())?;
+        let bytes = archive.read(&self.name).map_err(|e| e.to_string())?;
+        crate::images::decode_rgb(&bytes).map_err(|e| e.to_string())
+    }
 }
 
 fn resolve_pose(entry: Option<&PoseEntry>, scale: f64, at: &str, problems: &mut Vec<Problem>) -> Pose {

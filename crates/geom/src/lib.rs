@@ -19,7 +19,7 @@ pub use cloud::PointCloud;
 pub use distance::{
     DistanceSummary, Histogram, NearestPoints, NearestSurface, distances_to_mesh, distances_to_points, fraction_within,
 };
-pub use image::RgbImage;
+pub use image::{PixelSource, Pixels, RgbImage};
 pub use local_shape::surface_variation;
 pub use mesh::Mesh;
 pub use pose::{Pose, PoseError};

@@ -1,6 +1,5 @@
-use crate::{Camera, Mesh, Point3, PointCloud, Pose, RgbImage};
+use crate::{Camera, Mesh, Pixels, Point3, PointCloud, Pose};
 use std::collections::BTreeMap;
-use std::sync::Arc;
 
 /// A photo taken at a station; its pose maps the camera frame into the station's sensor frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -9,8 +8,9 @@ pub struct StationImage {
     pub file: String,
     pub camera: Camera,
     pub pose: Pose,
-    /// The decoded picture, when the loader was asked for pixels (`LoadMode::WithImages`).
-    pub pixels: Option<Arc<RgbImage>>,
+    /// The picture, when the loader was asked for pixels (`LoadMode::WithImages`); decoded when a
+    /// stage asks.
+    pub pixels: Option<Pixels>,
 }
 
 /// One scan position: a cloud in the sensor frame and the pose into the world.

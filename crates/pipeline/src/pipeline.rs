@@ -73,7 +73,7 @@ pub fn run(survey: &Survey, config: &PipelineConfig, progress: &dyn Progress) ->
         total_seconds: started.elapsed().as_secs_f64(),
         ground_truth,
         config: resolved,
-        warnings: Vec::new(),
+        warnings: upsampled.warnings,
     };
     Ok(Output { fused, removed: deduped.removed, dense: upsampled.dense, metrics })
 }

@@ -164,6 +164,8 @@ impl Params {
 #[derive(Debug, Clone, Default)]
 pub struct Upsampled {
     pub dense: PointCloud,
+    /// One line per image that was not upsampled, saying why (for the job's warnings).
+    pub warnings: Vec<String>,
 }
 
 /// Runs the stage on every usable image of the survey.
@@ -184,15 +186,14 @@ pub fn run(
         for image in &station.images {
             match unusable(image) {
                 None => usable.push((station, image)),
-                Some(reason) => {
-                    skipped.push(serde_json::json!({"station": station.id, "file": image.file, "reason": reason}))
-                }
+                Some(reason) => skipped.push(skip(station, image, reason)),
             }
         }
     }
-    report.set("skipped", skipped);
     if usable.is_empty() {
-        return Ok(Upsampled::default());
+        let warnings = skipped_warnings(&skipped);
+        report.set("skipped", skipped);
+        return Ok(Upsampled { warnings, ..Default::default() });
     }
 
     let held_out = survey.ground_truth.points.as_ref().filter(|p| !p.is_empty() && params.compare);
@@ -211,16 +212,28 @@ pub fn run(
             return Err(PipelineError::Cancelled { stage: NAME });
         }
         let started = Instant::now();
-        let result = upsample_image(station, image, params, &methods);
+        // Decoded here, one picture at a time; one that does not decode is skipped, with why.
+        let picture = match image.pixels.as_ref().map(scanforge_geom::Pixels::get) {
+            Some(Ok(p)) if p.width > 0 && p.height > 0 => p,
+            Some(Ok(_)) => {
+                skipped.push(skip(station, image, "the picture is empty".into()));
+                continue;
+            }
+            Some(Err(why)) => {
+                skipped.push(skip(station, image, format!("the picture does not decode: {why}")));
+                continue;
+            }
+            None => continue,
+        };
+        let result = upsample_image(station, image, &picture, params, &methods);
         let world = station.pose.compose(&result.camera_to_sensor);
         for (method, samples) in &result.samples {
             let positions = samples.iter().map(|s| world.apply(&s.point));
             if *method == params.method {
-                let pixels = image.pixels.as_deref();
                 dense.positions.extend(positions.clone());
-                if let (Some(colors), Some(pixels)) = (dense.colors.as_mut(), pixels) {
+                if let Some(colors) = dense.colors.as_mut() {
                     colors.extend(
-                        samples.iter().map(|s| pixels.get(s.pixel[0] as i64, s.pixel[1] as i64).unwrap_or([0; 3])),
+                        samples.iter().map(|s| picture.get(s.pixel[0] as i64, s.pixel[1] as i64).unwrap_or([0; 3])),
                     );
                 }
             }
@@ -229,23 +242,19 @@ pub fn run(
             }
         }
         input_in_view.extend(result.in_view.iter().map(|p| world.apply(p)));
-        if let (Some(held_out), Some(pixels)) = (held_out, image.pixels.as_deref()) {
+        if let Some(held_out) = held_out {
             let to_camera = world.inverse();
             held_in_view.extend(
                 held_out
                     .iter()
-                    .filter(|p| image.camera.project(&to_camera.apply(p), pixels.width, pixels.height).is_some()),
+                    .filter(|p| image.camera.project(&to_camera.apply(p), picture.width, picture.height).is_some()),
             );
         }
         per_image.push(serde_json::json!({
             "station": station.id,
             "file": image.file,
             "camera": image.camera.kind(),
-            "pixel_step": pixel_step(
-                image.pixels.as_deref().map_or(0, |p| p.width),
-                image.pixels.as_deref().map_or(0, |p| p.height),
-                params
-            ),
+            "pixel_step": pixel_step(picture.width, picture.height, params),
             "points_in_view": result.in_view.len(),
             "visible": result.visible,
             "triangles": result.triangulated,
@@ -270,6 +279,8 @@ pub fn run(
         progress.fraction((k + 1) as f64 / usable.len() as f64 * 0.8);
     }
     report.set("images", per_image);
+    let warnings = skipped_warnings(&skipped);
+    report.set("skipped", skipped);
 
     // B6's nearest-neighbour confidence: the distance to the nearest real measurement.
     let real: Vec<Point3> =
@@ -297,7 +308,22 @@ pub fn run(
         report.set("held_out_to_dense", score::reverse_rows(&held_in_view, &sets));
     }
     report.points_out = dense.len();
-    Ok(Upsampled { dense })
+    Ok(Upsampled { dense, warnings })
+}
+
+fn skipped_warnings(skipped: &[serde_json::Value]) -> Vec<String> {
+    let text = |v: &serde_json::Value| v.as_str().unwrap_or_default().to_string();
+    skipped
+        .iter()
+        .map(|s| {
+            format!(
+                "image {} of station {} was not upsampled: {}",
+                text(&s["file"]),
+                text(&s["station"]),
+                text(&s["reason"])
+            )
+        })
+        .collect()
 }
 
 fn to_value(v: impl Serialize) -> serde_json::Value {
@@ -309,11 +335,11 @@ fn unusable(image: &StationImage) -> Option<String> {
     if !image.camera.projects() {
         return Some(format!("the {} camera model has no projection here", image.camera.kind()));
     }
-    match image.pixels.as_deref() {
-        None => Some("its pixels were not loaded".into()),
-        Some(p) if p.width == 0 || p.height == 0 => Some("the picture is empty".into()),
-        Some(_) => None,
-    }
+    image.pixels.is_none().then(|| "its pixels were not loaded".into())
+}
+
+fn skip(station: &Station, image: &StationImage, reason: String) -> serde_json::Value {
+    serde_json::json!({"station": station.id, "file": image.file, "reason": reason})
 }
 
 /// A panorama's azimuth wraps at its left and right edges, which a Delaunay triangulation of the
@@ -352,12 +378,18 @@ struct ImageResult {
     samples: Vec<(Method, Vec<interpolate::Sample>)>,
 }
 
-fn upsample_image(station: &Station, image: &StationImage, params: &Params, methods: &[Method]) -> ImageResult {
-    let (width, height) = image.pixels.as_deref().map_or((0, 0), |p| (p.width, p.height));
+fn upsample_image(
+    station: &Station,
+    image: &StationImage,
+    picture: &scanforge_geom::RgbImage,
+    params: &Params,
+    methods: &[Method],
+) -> ImageResult {
+    let (width, height) = (picture.width, picture.height);
     let mut to_camera = image.pose.inverse();
     let mut points: Vec<Point3> = station.cloud.positions.iter().map(|p| to_camera.apply(p)).collect();
-    let refinement = match (params.register, image.pixels.as_deref()) {
-        (true, Some(picture)) => {
+    let refinement = match params.register {
+        true => {
             let (values, kind): (Vec<f64>, _) = match &station.cloud.intensity {
                 Some(i) => (i.iter().map(|v| *v as f64).collect(), "intensity"),
                 None => (points.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).collect(), "range"),
@@ -415,16 +447,13 @@ fn upsample_image(station: &Station, image: &StationImage, params: &Params, meth
             let samples = match m {
                 Method::RayTriangle => interpolate(&mesh, view, TriangleRule::RayTriangle),
                 Method::Nearest => interpolate(&mesh, view, TriangleRule::NearestCorner),
-                Method::RayPlane => match image.pixels.as_deref() {
-                    Some(picture) => {
-                        let segments = segment::segment(picture, params.segmentation());
-                        let (samples, report) =
-                            ray_plane::interpolate(&segments, &mesh.pixels, &mesh.points, view, Default::default());
-                        planes = report;
-                        samples
-                    }
-                    None => Vec::new(),
-                },
+                Method::RayPlane => {
+                    let segments = segment::segment(picture, params.segmentation());
+                    let (samples, report) =
+                        ray_plane::interpolate(&segments, &mesh.pixels, &mesh.points, view, Default::default());
+                    planes = report;
+                    samples
+                }
             };
             lap(m.name(), &mut timings);
             (*m, samples)
@@ -471,7 +500,7 @@ mod tests {
             file: "pano.png".into(),
             camera: scanforge_geom::Camera::Equirectangular,
             pose: scanforge_geom::Pose::identity(),
-            pixels: Some(std::sync::Arc::new(picture)),
+            pixels: Some(scanforge_geom::Pixels::Decoded(std::sync::Arc::new(picture.clone()))),
         };
         let station = Station {
             id: "s".into(),
@@ -482,7 +511,7 @@ mod tests {
         };
         // Twice the mean perimeter: the wall's triangles are all alike, and the test is the seam.
         let params = Params { max_perimeter_ratio: 2.0, ..Default::default() };
-        let result = upsample_image(&station, &image, &params, &[Method::RayTriangle]);
+        let result = upsample_image(&station, &image, &picture, &params, &[Method::RayTriangle]);
         let samples = &result.samples[0].1;
         let mut columns: Vec<u32> = samples.iter().map(|s| s.pixel[0]).collect();
         columns.sort();
