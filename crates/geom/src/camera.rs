@@ -54,7 +54,7 @@ impl Camera {
         let px = match self {
             // Upsampling paper Eq. 1–2: inclination from +z, azimuth from +x.
             Camera::Equirectangular => {
-                let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+                let r = crate::vector::norm(*p);
                 if r <= 0.0 {
                     return None;
                 }

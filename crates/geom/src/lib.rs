@@ -12,6 +12,7 @@ mod pose;
 mod qsc;
 mod random;
 mod survey;
+pub mod vector;
 
 pub use aabb::Aabb;
 pub use camera::Camera;

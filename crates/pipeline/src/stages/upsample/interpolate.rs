@@ -6,6 +6,7 @@
 
 use super::triangles::ImageMesh;
 use rayon::prelude::*;
+use scanforge_geom::vector::{cross, dot, norm, scale, sub};
 use scanforge_geom::{Camera, Point3};
 
 /// How a pixel inside a triangle gets its depth.
@@ -126,26 +127,6 @@ fn intersect_plane(ray: Point3, on: Point3, normal: Point3) -> Option<Point3> {
 
 fn edge(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
     (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
-}
-
-fn sub(a: Point3, b: Point3) -> Point3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: Point3, b: Point3) -> Point3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
-fn dot(a: Point3, b: Point3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn norm(a: Point3) -> f64 {
-    dot(a, a).sqrt()
-}
-
-fn scale(a: Point3, s: f64) -> Point3 {
-    [a[0] * s, a[1] * s, a[2] * s]
 }
 
 #[cfg(test)]

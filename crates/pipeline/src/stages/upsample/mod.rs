@@ -27,6 +27,7 @@ pub use score::NearestStats;
 
 use crate::{PipelineError, Progress, StageReport};
 use interpolate::{TriangleRule, View, interpolate};
+use scanforge_geom::vector::norm;
 use scanforge_geom::{Histogram, NearestPoints, Point3, PointCloud, Qsc, Station, StationImage, Survey};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -392,12 +393,11 @@ fn upsample_image(
         true => {
             let (values, kind): (Vec<f64>, _) = match &station.cloud.intensity {
                 Some(i) => (i.iter().map(|v| *v as f64).collect(), "intensity"),
-                None => (points.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).collect(), "range"),
+                None => (points.iter().map(|p| norm(*p)).collect(), "range"),
             };
             let grey = registration::Grey::of(picture);
             let scan = registration::Scan { points: &points, values: &values };
-            let mut ranges: Vec<f64> =
-                points.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).collect();
+            let mut ranges: Vec<f64> = points.iter().map(|p| norm(*p)).collect();
             let mid = ranges.len() / 2;
             let step_m = 0.01 * ranges.select_nth_unstable_by(mid, f64::total_cmp).1.max(0.1);
             let found = registration::refine(&scan, &image.camera, &grey, 0.5, step_m, kind);

@@ -10,6 +10,7 @@ use super::interpolate::{Sample, View};
 use super::segment::Segments;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use rayon::prelude::*;
+use scanforge_geom::vector::{cross, dot, sub};
 use scanforge_geom::{Point3, unit_hash};
 
 /// Plane-fitting options.
@@ -189,18 +190,6 @@ fn fit_plane(points: &[Point3], params: PlaneParams, seed: u64) -> Option<(Plane
         bbox: [0.0; 4],
     };
     Some((plane, inliers))
-}
-
-fn sub(a: Point3, b: Point3) -> Point3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: Point3, b: Point3) -> Point3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
-fn dot(a: Point3, b: Point3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 #[cfg(test)]

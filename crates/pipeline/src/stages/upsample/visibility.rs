@@ -2,6 +2,7 @@
 //! maps on the quadrilateralized spherical cube, their per-bin outlier removal, and the
 //! two-resolution visibility test.
 
+use scanforge_geom::vector::norm;
 use scanforge_geom::{Point3, Qsc};
 
 /// One depth per bin (infinite where no point falls): the nearest depth that more than
@@ -66,7 +67,7 @@ fn robust_minimum(sorted: &[f64], width: f64, proximal_share: f64) -> f64 {
 /// out), and no more than `k · w_high · D_high` behind its high-resolution bin's depth (so a
 /// point hidden behind finer foreground falls out too).
 pub fn visible(points: &[Point3], low: Qsc, high: Qsc, proximal_share: f64, k: f64) -> Vec<bool> {
-    let depths: Vec<f64> = points.iter().map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).collect();
+    let depths: Vec<f64> = points.iter().map(|p| norm(*p)).collect();
     let coarse = DepthMap::build(points, &depths, low, proximal_share);
     let fine = DepthMap::build(points, &depths, high, proximal_share);
     let (w_low, w_high) = (low.bin_width(), high.bin_width());
