@@ -114,7 +114,7 @@ function barChart(rows, labelWidth = 110, barWidth = 420) {
 }
 
 /// A histogram as inline SVG: `h` is {bin_m, counts, above} (a `Histogram` of the metrics), drawn in
-/// millimetres; `caption` says what was measured.
+/// millimetres (metres when it reaches 1 m); `caption` says what was measured.
 function histogramChart(h, caption) {
   const ns = "http://www.w3.org/2000/svg";
   const svg = document.createElementNS(ns, "svg");
@@ -138,14 +138,16 @@ function histogramChart(h, caption) {
     r.dataset.count = count;
     svg.append(r);
   });
-  const mm = (m) => `${+(m * 1000).toPrecision(3)}`;
   const upper = h.bin_m * h.counts.length;
-  svg.append(text(left, height - bottom + 14, "0"), text(left + (width - left - 8) / 2, height - bottom + 14, mm(upper / 2)),
-    text(width - 8, height - bottom + 14, mm(upper), "end"), text(left + (width - left - 8) / 2, height - 4, `${caption} (mm)`),
+  // Millimetres for small distances, metres from 1 m up (a street scan's).
+  const [scale, unit] = upper >= 1 ? [1, "m"] : [1000, "mm"];
+  const label = (m) => `${+(m * scale).toPrecision(3)}`;
+  svg.append(text(left, height - bottom + 14, "0"), text(left + (width - left - 8) / 2, height - bottom + 14, label(upper / 2)),
+    text(width - 8, height - bottom + 14, label(upper), "end"), text(left + (width - left - 8) / 2, height - 4, `${caption} (${unit})`),
     text(left - 4, 14, max.toLocaleString(), "end"), text(left - 4, height - bottom, "0", "end"));
   const total = h.counts.reduce((a, b) => a + b, 0) + h.above;
   const figure = el("figure", { class: "plot" }, svg,
-    el("figcaption", {}, `${total.toLocaleString()} points; ${h.above.toLocaleString()} beyond ${mm(upper)} mm.`));
+    el("figcaption", {}, `${total.toLocaleString()} points; ${h.above.toLocaleString()} beyond ${label(upper)} ${unit}.`));
   return figure;
 }
 
@@ -171,7 +173,9 @@ function comparisonTable(rows) {
 /// the true surface): mean m, σ, and the shares farther than 0.2, 0.4, 0.6 and 0.8 m (the columns
 /// of Wang et al.'s Table 1).
 function nearestTable(rows) {
-  const m = (v) => (v === undefined ? "—" : v < 0.1 ? `${(v * 1000).toFixed(2)} mm` : `${v.toFixed(3)} m`);
+  // One unit for the whole table: millimetres when every mean is under 0.1 m, metres otherwise.
+  const inMm = rows.every((r) => (r.mean_m ?? 0) < 0.1);
+  const m = (v) => (v === undefined ? "—" : inMm ? `${(v * 1000).toFixed(2)} mm` : `${v.toFixed(3)} m`);
   const share = (v) => (v === undefined ? "—" : `${(v * 100).toFixed(2)} %`);
   return el("table", { class: "nearest" },
     el("thead", {}, el("tr", {}, ...["Method", "Points", "m", "σ", "> 0.2 m", "> 0.4 m", "> 0.6 m", "> 0.8 m"].map((h) => el("th", {}, h)))),
