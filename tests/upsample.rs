@@ -113,14 +113,14 @@ fn mutual_information_turns_a_misaligned_camera_back() {
     let archive = tmp.path().join("kitti.zip");
     kitti_archive(&archive, 1);
     let survey = load(&archive);
-    let calibrated = survey.stations[0].images[0].pose.clone();
+    let calibrated = survey.stations[0].images[0].pose;
     for (axis, deg, shift) in [
         ([0.0, 1.0, 0.0], 0.0, 0.0),
         ([0.0, 1.0, 0.0], 1.0, 0.0),
         ([1.0, 0.0, 0.0], 0.7, 0.05),
         ([0.0, 0.0, 1.0], 1.0, 0.05),
     ] {
-        let half = (deg as f64).to_radians() / 2.0;
+        let half = f64::to_radians(deg) / 2.0;
         let turn = scanforge_geom::Pose::from_translation_wxyz(
             [shift, 0.0, 0.0],
             [half.cos(), axis[0] * half.sin(), axis[1] * half.sin(), axis[2] * half.sin()],

@@ -76,26 +76,26 @@ fn triangle_samples(mesh: &ImageMesh, corners: &[u32; 3], view: View<'_>, method
             let p = [x as f64 + 0.5, y as f64 + 0.5];
             // Barycentric weights from edge functions; all of one sign means inside (edges included).
             let (wa, wb, wc) = (edge(b, c, p) / area, edge(c, a, p) / area, edge(a, b, p) / area);
-            if wa >= 0.0 && wb >= 0.0 && wc >= 0.0 {
-                if let Some(ray) = view.camera.ray(p, view.width, view.height) {
-                    let point = match method {
-                        TriangleRule::RayTriangle => {
-                            intersect_plane(ray, pa, normal).filter(|p| within_corner_ranges(norm(*p), ranges))
-                        }
-                        TriangleRule::NearestCorner => {
-                            let nearest = if wa >= wb && wa >= wc {
-                                pa
-                            } else if wb >= wc {
-                                pb
-                            } else {
-                                pc
-                            };
-                            Some(scale(ray, norm(nearest)))
-                        }
-                    };
-                    if let Some(point) = point {
-                        out.push(Sample { pixel: [x % view.width, y], point });
+            let inside = wa >= 0.0 && wb >= 0.0 && wc >= 0.0;
+            let ray = if inside { view.camera.ray(p, view.width, view.height) } else { None };
+            if let Some(ray) = ray {
+                let point = match method {
+                    TriangleRule::RayTriangle => {
+                        intersect_plane(ray, pa, normal).filter(|p| within_corner_ranges(norm(*p), ranges))
                     }
+                    TriangleRule::NearestCorner => {
+                        let nearest = if wa >= wb && wa >= wc {
+                            pa
+                        } else if wb >= wc {
+                            pb
+                        } else {
+                            pc
+                        };
+                        Some(scale(ray, norm(nearest)))
+                    }
+                };
+                if let Some(point) = point {
+                    out.push(Sample { pixel: [x % view.width, y], point });
                 }
             }
             x += view.step.max(1);
