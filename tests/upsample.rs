@@ -13,6 +13,16 @@ fn load(archive: &std::path::Path) -> Survey {
     load_survey(archive, &Limits::default(), LoadMode::WithImages).expect("loads").0
 }
 
+/// The shared KITTI frame with every `keep_every`-th ring as input, loaded with its photo (which
+/// is read from the archive when used, so the directory is returned to keep it).
+fn kitti_survey(keep_every: u16) -> (tempfile::TempDir, Survey) {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let archive = tmp.path().join("kitti.zip");
+    kitti_archive(&archive, keep_every);
+    let survey = load(&archive);
+    (tmp, survey)
+}
+
 fn run(survey: &Survey, params: &upsample::Params) -> (upsample::Upsampled, StageReport) {
     let mut report = StageReport::new(upsample::NAME);
     let out = upsample::run(survey, params, &NoProgress, &mut report).expect("runs");
@@ -30,10 +40,7 @@ fn mean(report: &StageReport, table: &str, method: &str) -> f64 {
 
 #[test]
 fn kitti_ray_triangle_beats_the_baseline_and_visibility_helps() {
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let archive = tmp.path().join("kitti.zip");
-    kitti_archive(&archive, 4);
-    let survey = load(&archive);
+    let (_dir, survey) = kitti_survey(4);
     let (out, report) = run(&survey, &upsample::Params::default());
     let rt = row(&report, "held_out", "ray_triangle");
     eprintln!("held out: {}", report.extra["held_out"]);
@@ -109,10 +116,7 @@ fn the_sample_panoramas_upsample_onto_the_true_surface() {
 /// maximising the mutual information between the reflectance and the photo's grey levels.
 #[test]
 fn mutual_information_turns_a_misaligned_camera_back() {
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let archive = tmp.path().join("kitti.zip");
-    kitti_archive(&archive, 1);
-    let survey = load(&archive);
+    let (_dir, survey) = kitti_survey(1);
     let calibrated = survey.stations[0].images[0].pose;
     for (axis, deg, shift) in [
         ([0.0, 1.0, 0.0], 0.0, 0.0),

@@ -20,6 +20,21 @@ fn finished_job(server: &Server, archive: &Path) -> String {
     id
 }
 
+/// What the reference `dump_client.py` receives from our websocket for the job's scene.
+fn dump_scene(server: &Server, id: &str, dir: &Path) -> String {
+    let ws = server.url(&format!("/viewer/{id}")).replace("http://", "ws://");
+    let out = dir.join("dump.txt");
+    let run = Command::new("python3")
+        .arg(data_dir().join("../viser/dump_client.py"))
+        .args([ws.as_str(), "1.5"])
+        .arg(dir.join("raw"))
+        .arg(&out)
+        .output()
+        .expect("python3 dump_client.py");
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    std::fs::read_to_string(&out).expect("the dump")
+}
+
 /// Message type → key list, and for some types their `props` keys, from a dump_client.py dump.
 /// Per message type its key list, per type its props keys, and every `type:dtype` seen.
 type DumpSummary = (BTreeMap<String, String>, BTreeMap<String, Vec<String>>, Vec<String>);
@@ -59,17 +74,7 @@ fn the_websocket_speaks_viser_1_1_1_like_the_real_server() {
     bunny_archive(&archive);
     let server = Server::start(&tmp.path().join("data"), 1);
     let id = finished_job(&server, &archive);
-    let ws = server.url(&format!("/viewer/{id}")).replace("http://", "ws://");
-    let out = tmp.path().join("ours.txt");
-    let run = Command::new("python3")
-        .arg(data_dir().join("../viser/dump_client.py"))
-        .args([ws.as_str(), "1.5"])
-        .arg(tmp.path().join("raw"))
-        .arg(&out)
-        .output()
-        .expect("python3 dump_client.py");
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let ours = std::fs::read_to_string(&out).expect("our dump");
+    let ours = dump_scene(&server, &id, tmp.path());
     let real = std::fs::read_to_string(data_dir().join("../viser/viser-dump.txt")).expect("the real dump");
 
     // The handshake probes end exactly as with the real server.
@@ -145,17 +150,7 @@ fn a_kitti_job_shows_its_dense_cloud_coloured_by_confidence() {
         assert_eq!(info["points"], stage["points_out"], "{name}: {info}");
     }
     // The scene has the dense cloud as its own node, and the client renders it.
-    let ws = server.url(&format!("/viewer/{id}")).replace("http://", "ws://");
-    let out = tmp.path().join("dump.txt");
-    let run = Command::new("python3")
-        .arg(data_dir().join("../viser/dump_client.py"))
-        .args([ws.as_str(), "1.5"])
-        .arg(tmp.path().join("raw"))
-        .arg(&out)
-        .output()
-        .expect("python3 dump_client.py");
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let dump = std::fs::read_to_string(&out).expect("dump");
+    let dump = dump_scene(&server, &id, tmp.path());
     assert!(dump.contains("name = '/dense'"), "the scene has /dense");
     let shot = tmp.path().join("kitti.png");
     screenshot(&server.url(&format!("/viewer/{id}/")), &shot);

@@ -18,7 +18,8 @@ impl RgbImage {
     }
 }
 
-/// Decodes a photo when a stage asks for it (`formats` reads it from the archive then).
+/// Decodes a photo when a stage asks for it (`formats` reads it from the archive then, so the
+/// archive must stay on disk while the survey is in use).
 pub trait PixelSource: Send + Sync {
     fn decode(&self) -> Result<RgbImage, String>;
 }
