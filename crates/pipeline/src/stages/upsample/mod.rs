@@ -27,7 +27,7 @@ mod visibility;
 pub use score::NearestStats;
 
 use crate::{PipelineError, Progress, StageReport};
-use one_image::{pixel_step, upsample_image};
+use one_image::upsample_image;
 use scanforge_geom::{Histogram, NearestPoints, Point3, PointCloud, Station, StationImage, Survey};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -152,9 +152,7 @@ impl Params {
         }
         Ok(())
     }
-}
 
-impl Params {
     fn segmentation(&self) -> segment::SegmentParams {
         segment::SegmentParams { scale: self.segment_scale, min_size: self.segment_min_pixels, ..Default::default() }
     }
@@ -192,9 +190,8 @@ pub fn run(
         }
     }
     if usable.is_empty() {
-        let warnings = skipped_warnings(&skipped);
-        report.set("skipped", skipped);
-        return Ok(Upsampled { warnings, ..Default::default() });
+        report.set("skipped", to_value(&skipped));
+        return Ok(Upsampled { warnings: skipped.iter().map(Skipped::warning).collect(), ..Default::default() });
     }
 
     let held_out = survey.ground_truth.points.as_ref().filter(|p| !p.is_empty() && params.compare);
@@ -255,7 +252,7 @@ pub fn run(
             "station": station.id,
             "file": image.file,
             "camera": image.camera.kind(),
-            "pixel_step": pixel_step(picture.width, picture.height, params),
+            "pixel_step": result.pixel_step,
             "points_in_view": result.in_view.len(),
             "visible": result.visible,
             "triangles": result.triangulated,
@@ -280,8 +277,7 @@ pub fn run(
         progress.fraction((k + 1) as f64 / usable.len() as f64 * 0.8);
     }
     report.set("images", per_image);
-    let warnings = skipped_warnings(&skipped);
-    report.set("skipped", skipped);
+    report.set("skipped", to_value(&skipped));
 
     // B6's nearest-neighbour confidence: the distance to the nearest real measurement.
     let real: Vec<Point3> =
@@ -309,22 +305,21 @@ pub fn run(
         report.set("held_out_to_dense", score::reverse_rows(&held_in_view, &sets));
     }
     report.points_out = dense.len();
-    Ok(Upsampled { dense, warnings })
+    Ok(Upsampled { dense, warnings: skipped.iter().map(Skipped::warning).collect() })
 }
 
-fn skipped_warnings(skipped: &[serde_json::Value]) -> Vec<String> {
-    let text = |v: &serde_json::Value| v.as_str().unwrap_or_default().to_string();
-    skipped
-        .iter()
-        .map(|s| {
-            format!(
-                "image {} of station {} was not upsampled: {}",
-                text(&s["file"]),
-                text(&s["station"]),
-                text(&s["reason"])
-            )
-        })
-        .collect()
+/// An image the stage did not use, and why.
+#[derive(Debug, Clone, Serialize)]
+struct Skipped {
+    station: String,
+    file: String,
+    reason: String,
+}
+
+impl Skipped {
+    fn warning(&self) -> String {
+        format!("image {} of station {} was not upsampled: {}", self.file, self.station, self.reason)
+    }
 }
 
 fn to_value(v: impl Serialize) -> serde_json::Value {
@@ -339,8 +334,8 @@ fn unusable(image: &StationImage) -> Option<String> {
     image.pixels.is_none().then(|| "its pixels were not loaded".into())
 }
 
-fn skip(station: &Station, image: &StationImage, reason: String) -> serde_json::Value {
-    serde_json::json!({"station": station.id, "file": image.file, "reason": reason})
+fn skip(station: &Station, image: &StationImage, reason: String) -> Skipped {
+    Skipped { station: station.id.clone(), file: image.file.clone(), reason }
 }
 
 #[cfg(test)]

@@ -23,7 +23,7 @@ fn wrap_seam(pixels: &mut Vec<[f64; 2]>, points: &mut Vec<Point3>, width: u32) {
 
 /// The pixel step for a `width × height` picture: the configured one, or more so that at most
 /// `max_pixels_per_image` pixels are interpolated.
-pub fn pixel_step(width: u32, height: u32, params: &Params) -> u32 {
+fn pixel_step(width: u32, height: u32, params: &Params) -> u32 {
     let pixels = width as f64 * height as f64;
     let needed = (pixels / params.max_pixels_per_image as f64).sqrt().ceil() as u32;
     params.pixel_step.max(needed).max(1)
@@ -37,6 +37,8 @@ pub struct ImageResult {
     pub kept: usize,
     pub mean_perimeter_m: f64,
     pub planes: ray_plane::RayPlaneReport,
+    /// The pixel step used (the configured one, or coarser for a huge picture).
+    pub pixel_step: u32,
     /// The MI refinement, when it ran, and the camera pose used (refined or as given).
     pub refinement: Option<registration::Refinement>,
     /// Seconds per step: registration, visibility, triangulation, then each method.
@@ -53,32 +55,30 @@ pub fn upsample_image(
     methods: &[Method],
 ) -> ImageResult {
     let (width, height) = (picture.width, picture.height);
-    let mut to_camera = image.pose.inverse();
-    let mut points: Vec<Point3> = station.cloud.positions.iter().map(|p| to_camera.apply(p)).collect();
-    let refinement = match params.register {
-        true => {
-            let (values, kind): (Vec<f64>, _) = match &station.cloud.intensity {
-                Some(i) => (i.iter().map(|v| *v as f64).collect(), "intensity"),
-                None => (points.iter().map(|p| norm(*p)).collect(), "range"),
-            };
-            let grey = registration::Grey::of(picture);
-            let scan = registration::Scan { points: &points, values: &values };
-            let mut ranges: Vec<f64> = points.iter().map(|p| norm(*p)).collect();
-            let mid = ranges.len() / 2;
-            let step_m = 0.01 * ranges.select_nth_unstable_by(mid, f64::total_cmp).1.max(0.1);
-            let found = registration::refine(&scan, &image.camera, &grey, 0.5, step_m, kind);
-            to_camera = found.correction.compose(&to_camera);
-            points = station.cloud.positions.iter().map(|p| to_camera.apply(p)).collect();
-            Some(found)
-        }
-        _ => None,
-    };
     let mut timings = serde_json::Map::new();
     let mut clock = Instant::now();
     let mut lap = |name: &str, timings: &mut serde_json::Map<String, serde_json::Value>| {
         timings.insert(name.to_string(), clock.elapsed().as_secs_f64().into());
         clock = Instant::now();
     };
+    let mut to_camera = image.pose.inverse();
+    let mut points: Vec<Point3> = station.cloud.positions.iter().map(|p| to_camera.apply(p)).collect();
+    let refinement = params.register.then(|| {
+        let ranges: Vec<f64> = points.iter().map(|p| norm(*p)).collect();
+        let (values, kind): (Vec<f64>, _) = match &station.cloud.intensity {
+            Some(i) => (i.iter().map(|v| *v as f64).collect(), "intensity"),
+            None => (ranges.clone(), "range"),
+        };
+        let mut sorted = ranges;
+        let mid = sorted.len() / 2;
+        let step_m = 0.01 * sorted.select_nth_unstable_by(mid, f64::total_cmp).1.max(0.1);
+        let grey = registration::Grey::of(picture);
+        let scan = registration::Scan { points: &points, values: &values };
+        let found = registration::refine(&scan, &image.camera, &grey, 0.5, step_m, kind);
+        to_camera = found.correction.compose(&to_camera);
+        points = station.cloud.positions.iter().map(|p| to_camera.apply(p)).collect();
+        found
+    });
     lap("registration", &mut timings);
     let seen = match (params.visibility, Qsc::new(params.low_level), Qsc::new(params.high_level)) {
         (true, Some(low), Some(high)) => {
@@ -105,7 +105,8 @@ pub fn upsample_image(
     lap("visibility", &mut timings);
     let mesh = triangles::image_mesh(pixels, visible, params.max_perimeter_ratio);
     lap("triangulation", &mut timings);
-    let view = View { camera: &image.camera, width, height, step: pixel_step(width, height, params), wraps };
+    let step = pixel_step(width, height, params);
+    let view = View { camera: &image.camera, width, height, step, wraps };
     let mut planes = ray_plane::RayPlaneReport::default();
     let samples = methods
         .iter()
@@ -132,6 +133,7 @@ pub fn upsample_image(
         kept: mesh.corners.len(),
         mean_perimeter_m: mesh.mean_perimeter_m,
         planes,
+        pixel_step: step,
         refinement,
         timings,
         camera_to_sensor: to_camera.inverse(),
